@@ -1,0 +1,333 @@
+"""Robustness of forceful actions: Monte-Carlo ``-log Pr[success]`` and its smooth surrogate.
+
+Paper Sec. IV-A.2: the cost of a forceful action is ``-log Pr[all its stability margins stay
+>= 0]`` under random perturbations of the physical parameters (friction coefficients, task
+wrench, contact-frame orientation, patch radius, grip force, weight position, masses). The
+probability is estimated from seeded Monte-Carlo samples (:func:`monte_carlo`). Inside an NLP
+the indicator is not differentiable, so each margin ``m(θ)`` gets the surrogate
+``-log Φ(m / σ_m)`` (:func:`surrogate_cost`) with ``σ_m`` from first-order sensitivity
+(:func:`margin_sigma`); the reported cost is always the Monte-Carlo one.
+
+This module is domain-free: a caller names its parameters, says how each is perturbed
+(:class:`ParamKind`) and supplies a vectorised margin function.
+
+Perturbation model (Gaussian; σ from :class:`PerturbationSizes`)
+----------------------------------------------------------------
+=================  ==========================================  ===========================
+kind               sample                                       clipping
+=================  ==========================================  ===========================
+FRICTION           ``μ (1 + friction_rel ε)``                   ``>= 0``
+WRENCH             ``w_i (1 + wrench_rel ε_i)`` per component   none
+FRAME_ANGLE        ``θ + frame_angle_rad ε`` (each angle, rad)  none
+RADIUS             ``r (1 + radius_rel ε)``                     ``>= 1e-6 r`` (stays > 0)
+GRIP_FORCE         ``F (1 + grip_force_rel ε)``                 ``>= 0``
+WEIGHT_POSITION    ``x + weight_position_m ε`` (each coord, m)  none
+MASS               ``m (1 + mass_rel ε)``                       ``>= 0``
+FIXED              ``θ`` (not perturbed)                        --
+=================  ==========================================  ===========================
+
+``ε`` are independent standard normals. The wrench is perturbed component-wise relative to
+its nominal value (unit-consistent; direction errors come from FRAME_ANGLE parameters).
+Each parameter draws from its own stream ``default_rng([seed, crc32(name)])``, so samples
+are reproducible by seed and do not change when other parameters are added.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+import numbers
+import zlib
+from collections.abc import Callable, Mapping
+
+import casadi as ca
+import numpy as np
+from scipy.special import erf
+
+from lgp.errors import ConfigError, ProblemError
+from lgp.spatial import is_symbolic
+
+
+@dataclasses.dataclass(frozen=True)
+class PerturbationSizes:
+    """Standard deviations of the parameter perturbations and the Monte-Carlo settings.
+
+    Relative sizes (``*_rel``) are fractions of the nominal value [-]; the others are
+    absolute in the stated unit. All are >= 0 and finite.
+    """
+
+    friction_rel: float = 0.1
+    """Relative std of friction coefficients [-]."""
+    wrench_rel: float = 0.1
+    """Relative std of each task-wrench component [-]."""
+    frame_angle_rad: float = 0.05
+    """Std of contact-frame orientation angles [rad]."""
+    radius_rel: float = 0.1
+    """Relative std of contact patch radii [-]."""
+    grip_force_rel: float = 0.1
+    """Relative std of grip forces [-]."""
+    weight_position_m: float = 0.02
+    """Std of weight (load) positions [m]."""
+    mass_rel: float = 0.05
+    """Relative std of masses [-]."""
+    samples: int = 100
+    """Monte-Carlo samples per action, >= 1."""
+    seed: int = 0
+    """Seed of the Monte-Carlo samples, >= 0."""
+
+    def __post_init__(self):
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if field.name in ("samples", "seed"):
+                low = 1 if field.name == "samples" else 0
+                if (not isinstance(value, numbers.Integral) or isinstance(value, bool)
+                        or value < low):
+                    raise ConfigError(f"PerturbationSizes.{field.name} must be an integer >= {low}, "
+                                      f"got {value!r}")
+                continue
+            if (isinstance(value, bool) or not isinstance(value, numbers.Real)
+                    or not math.isfinite(value) or value < 0.0):
+                raise ConfigError(f"PerturbationSizes.{field.name} must be a finite number >= 0, "
+                                  f"got {value!r}")
+
+
+class ParamKind(enum.Enum):
+    """How a named parameter is perturbed (see the module table)."""
+
+    FRICTION = "friction"
+    WRENCH = "wrench"
+    FRAME_ANGLE = "frame_angle"
+    RADIUS = "radius"
+    GRIP_FORCE = "grip_force"
+    WEIGHT_POSITION = "weight_position"
+    MASS = "mass"
+    FIXED = "fixed"
+
+
+# kind -> (PerturbationSizes field, relative?, lower clip as a fraction of |nominal| or None)
+_KIND_RULES: dict[ParamKind, tuple[str | None, bool, float | None]] = {
+    ParamKind.FRICTION: ("friction_rel", True, 0.0),
+    ParamKind.WRENCH: ("wrench_rel", True, None),
+    ParamKind.FRAME_ANGLE: ("frame_angle_rad", False, None),
+    ParamKind.RADIUS: ("radius_rel", True, 1e-6),
+    ParamKind.GRIP_FORCE: ("grip_force_rel", True, 0.0),
+    ParamKind.WEIGHT_POSITION: ("weight_position_m", False, None),
+    ParamKind.MASS: ("mass_rel", True, 0.0),
+    ParamKind.FIXED: (None, False, None),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class RobustnessEstimate:
+    """Monte-Carlo estimate of one action's success probability.
+
+    ``cost = -log(probability)``, ``math.inf`` when no sample succeeded (never clamped).
+    ``violations`` counts, per margin label, the samples in which it was < 0 (or NaN);
+    ``worst_label`` is the most often violated label (None if none was violated). For an
+    array-valued margin function the labels are ``"margin[j]"`` (column j).
+    """
+
+    probability: float
+    cost: float
+    n_samples: int
+    seed: int
+    worst_label: str | None = None
+    violations: Mapping[str, int] = dataclasses.field(default_factory=dict)
+
+
+def _resolve_kinds(nominal: Mapping, kinds: Mapping) -> dict[str, ParamKind]:
+    unknown = sorted(set(kinds) - set(nominal))
+    if unknown:
+        raise ProblemError(f"kinds names parameters without a nominal value: {unknown} "
+                           f"(nominal has {sorted(nominal)})")
+    resolved = {}
+    for name in nominal:
+        kind = kinds.get(name, ParamKind.FIXED)
+        if not isinstance(kind, ParamKind):
+            raise ProblemError(f"kinds[{name!r}] must be a ParamKind, got {kind!r}")
+        resolved[name] = kind
+    return resolved
+
+
+def _nominal_array(name: str, value) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if not np.all(np.isfinite(arr)):
+        raise ProblemError(f"nominal[{name!r}] must be finite, got {value!r}")
+    return arr
+
+
+def parameter_std(nominal: Mapping[str, float | np.ndarray], kinds: Mapping[str, ParamKind],
+                  sizes: PerturbationSizes) -> dict[str, np.ndarray]:
+    """Standard deviation of every element of every parameter (same shapes as ``nominal``)."""
+    resolved = _resolve_kinds(nominal, kinds)
+    out = {}
+    for name, value in nominal.items():
+        arr = _nominal_array(name, value)
+        field, relative, _ = _KIND_RULES[resolved[name]]
+        size = 0.0 if field is None else getattr(sizes, field)
+        out[name] = size * np.abs(arr) if relative else np.full(arr.shape, float(size))
+    return out
+
+
+def sample_parameters(nominal: Mapping[str, float | np.ndarray], kinds: Mapping[str, ParamKind],
+                      sizes: PerturbationSizes, n: int | None = None,
+                      seed: int | None = None) -> dict[str, np.ndarray]:
+    """Perturbed samples of every parameter, each with a leading axis of length ``n``.
+
+    ``n`` and ``seed`` default to ``sizes.samples`` and ``sizes.seed``. Parameters missing
+    from ``kinds`` are FIXED. Returns ``{name: array (n, *shape(nominal[name]))}``.
+    """
+    n = sizes.samples if n is None else n
+    seed = sizes.seed if seed is None else seed
+    if not isinstance(n, numbers.Integral) or isinstance(n, bool) or n < 1:
+        raise ProblemError(f"n must be an integer >= 1, got {n!r}")
+    if not isinstance(seed, numbers.Integral) or isinstance(seed, bool) or seed < 0:
+        raise ProblemError(f"seed must be an integer >= 0, got {seed!r}")
+    stds = parameter_std(nominal, kinds, sizes)
+    resolved = _resolve_kinds(nominal, kinds)
+    samples = {}
+    for name, value in nominal.items():
+        arr = _nominal_array(name, value)
+        std = stds[name]
+        if not np.any(std):
+            samples[name] = np.broadcast_to(arr, (n,) + arr.shape).copy()
+            continue
+        rng = np.random.default_rng([int(seed), zlib.crc32(name.encode())])
+        draw = arr + std * rng.standard_normal((n,) + arr.shape)
+        floor = _KIND_RULES[resolved[name]][2]
+        if floor is not None:
+            draw = np.maximum(draw, floor * np.abs(arr))
+        samples[name] = draw
+    return samples
+
+
+def _margin_table(margins, n: int) -> dict[str, np.ndarray]:
+    """Normalise a margin function's output to ``{label: (n, m_label) array}``."""
+    if isinstance(margins, Mapping):
+        items = margins.items()
+    else:
+        arr = np.asarray(margins, dtype=float)
+        arr = arr.reshape(n, -1) if arr.ndim >= 1 and arr.shape[0] == n else arr
+        if arr.ndim != 2 or arr.shape[0] != n:
+            raise ProblemError(f"margin_fn must return an (n, m) array with n = {n}, "
+                               f"got shape {np.shape(margins)}")
+        items = ((f"margin[{j}]", arr[:, j]) for j in range(arr.shape[1]))
+    table = {}
+    for label, value in items:
+        arr = np.asarray(value, dtype=float)
+        if arr.ndim < 1 or arr.shape[0] != n:
+            raise ProblemError(f"margin {label!r} must have leading axis n = {n}, "
+                               f"got shape {arr.shape}")
+        table[str(label)] = arr.reshape(n, -1)
+    return table
+
+
+def monte_carlo(margin_fn: Callable[[dict[str, np.ndarray]], object],
+                nominal: Mapping[str, float | np.ndarray], kinds: Mapping[str, ParamKind],
+                sizes: PerturbationSizes, *, n: int | None = None,
+                seed: int | None = None) -> RobustnessEstimate:
+    """Estimate Pr[every margin >= 0] from perturbed samples.
+
+    ``margin_fn`` maps the dict of batched parameters (see :func:`sample_parameters`) to an
+    ``(n, m)`` array of margins or to a dict ``label -> (n,)`` (or ``(n, m_label)``) arrays.
+    A sample succeeds iff all its margins are >= 0 (NaN counts as a violation).
+    """
+    n = sizes.samples if n is None else n
+    seed = sizes.seed if seed is None else seed
+    params = sample_parameters(nominal, kinds, sizes, n=n, seed=seed)
+    table = _margin_table(margin_fn(params), n)
+    success = np.ones(n, dtype=bool)
+    violations = {}
+    for label, arr in table.items():
+        ok = np.all(arr >= 0.0, axis=1)
+        violations[label] = int(n - np.count_nonzero(ok))
+        success &= ok
+    probability = float(np.count_nonzero(success)) / n
+    cost = math.inf if probability == 0.0 else -math.log(probability) + 0.0
+    worst = max(violations, key=violations.get) if violations and max(violations.values()) else None
+    return RobustnessEstimate(probability=probability, cost=cost, n_samples=n, seed=int(seed),
+                              worst_label=worst, violations=violations)
+
+
+# --------------------------------------------------------------------------- surrogate
+_SWITCH_Z = -3.0
+"""Below this z the surrogate uses the continued fraction of the Mills ratio."""
+_CF_DEPTH = 40
+"""Depth of the Laplace continued fraction (relative error < 1e-14 for z <= -3)."""
+_HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
+
+
+def _laplace_fraction(x):
+    """``x + 1/(x + 2/(x + 3/(x + ...)))`` so that ``Φ(-x) = φ(x) / fraction`` for x > 0."""
+    t = x
+    for k in range(_CF_DEPTH, 0, -1):
+        t = x + k / t
+    return t
+
+
+def surrogate_cost(margin, sigma):
+    """Smooth surrogate ``-log Φ(margin / sigma)`` of one margin's failure cost (numpy or CasADi).
+
+    ``Φ`` is the standard normal CDF. For ``z = m/σ >= -3`` it is computed as
+    ``-log1p((erf(z/√2) - 1)/2)``; for ``z < -3`` (where ``1 + erf`` underflows) as
+    ``z²/2 + log(2π)/2 + log(x + 1/(x + 2/(x + ...)))`` with ``x = -z`` (Laplace's continued
+    fraction, 40 levels), which is accurate to ~1e-14 and finite for every finite z, so IPOPT
+    can evaluate it far in the infeasible region. Each branch only sees z clamped to its own
+    side, so values and derivatives stay finite. ``sigma`` [units of the margin] must be > 0.
+    """
+    if is_symbolic(margin, sigma):
+        z = margin / sigma
+        z_hi = ca.fmax(z, _SWITCH_Z)
+        x_lo = -ca.fmin(z, _SWITCH_Z)
+        upper = -ca.log1p(0.5 * (ca.erf(z_hi / math.sqrt(2.0)) - 1.0))
+        lower = 0.5 * x_lo**2 + _HALF_LOG_2PI + ca.log(_laplace_fraction(x_lo))
+        return ca.if_else(z >= _SWITCH_Z, upper, lower)
+    sigma = np.asarray(sigma, dtype=float)
+    if np.any(np.isnan(sigma)) or np.any(sigma <= 0.0):
+        raise ProblemError(f"sigma must be > 0, got {sigma!r}")
+    z = np.asarray(margin, dtype=float) / sigma
+    z_hi = np.maximum(z, _SWITCH_Z)
+    x_lo = -np.minimum(z, _SWITCH_Z)
+    upper = -np.log1p(0.5 * (erf(z_hi / math.sqrt(2.0)) - 1.0))
+    with np.errstate(invalid="ignore", over="ignore"):
+        lower = 0.5 * x_lo**2 + _HALF_LOG_2PI + np.log(_laplace_fraction(x_lo))
+    out = np.where(z >= _SWITCH_Z, upper, lower) + 0.0
+    return float(out) if out.ndim == 0 else out
+
+
+def margin_sigma(margin_fn_single: Callable[[dict[str, float | np.ndarray]], object],
+                 nominal: Mapping[str, float | np.ndarray], kinds: Mapping[str, ParamKind],
+                 sizes: PerturbationSizes, *, step_fraction: float = 1e-3):
+    """First-order std of a margin: ``σ_m = sqrt(Σ_j (∂m/∂θ_j · std_j)²)``.
+
+    ``margin_fn_single`` maps one (unbatched) parameter dict -- floats for scalar parameters,
+    arrays otherwise -- to a margin (scalar or array of margins). The derivatives are central
+    differences with step ``h_j = step_fraction · std_j`` for every parameter element with
+    ``std_j > 0`` (see :func:`parameter_std`); clipping of the samples is ignored. Returns a
+    float for a scalar margin, an array of the margin's shape otherwise (0 if nothing is
+    perturbed).
+    """
+    if not (isinstance(step_fraction, numbers.Real) and 0.0 < step_fraction <= 1.0):
+        raise ProblemError(f"step_fraction must be in (0, 1], got {step_fraction!r}")
+    stds = parameter_std(nominal, kinds, sizes)
+    base = {name: _nominal_array(name, value) for name, value in nominal.items()}
+
+    def evaluate(params):
+        unbatched = {k: (float(v) if v.ndim == 0 else v) for k, v in params.items()}
+        return np.asarray(margin_fn_single(unbatched), dtype=float)
+
+    variance = np.zeros_like(evaluate(base))
+    for name, std in stds.items():
+        for idx in zip(*np.nonzero(np.atleast_1d(std)), strict=False):
+            idx = idx if std.ndim else ()
+            h = step_fraction * float(std[idx])
+            plus, minus = dict(base), dict(base)
+            plus[name] = base[name].copy()
+            minus[name] = base[name].copy()
+            plus[name][idx] += h
+            minus[name][idx] -= h
+            derivative = (evaluate(plus) - evaluate(minus)) / (2.0 * h)
+            variance = variance + (derivative * std[idx]) ** 2
+    sigma = np.sqrt(variance)
+    return float(sigma) if sigma.ndim == 0 else sigma
