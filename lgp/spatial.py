@@ -179,6 +179,16 @@ def transform_wrench(T_a_b, wrench_b):
     return _ops.join(force_a, moment_a)
 
 
+def make_wrench(force, moment):
+    """Stack a force [N] and a moment [N·m] into one wrench (numpy batch or CasADi)."""
+    return _ops.join(force, moment)
+
+
+def matvec(R, v):
+    """R · v for a 3x3 rotation (numpy batch or CasADi)."""
+    return _ops.matvec(R, v)
+
+
 def rotate_wrench(R_a_b, wrench_b):
     """Re-express a wrench in rotated axes, keeping the point it is taken about."""
     force_b, moment_b = _ops.split(wrench_b)

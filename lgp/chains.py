@@ -1,0 +1,126 @@
+"""Forceful kinematic chains: which joints a wrench passes through, and their stability margins.
+
+A chain is an ordered list of labelled joints, from the body the task wrench acts on out to the
+ground (or the robot base). The chain's wrench is the one its first body must receive, given at
+the task frame; loads (weights of carried bodies) join it from a given joint on. Every joint
+sees the sum expressed in its own frame and turns it into a signed margin (>= 0: stable).
+
+Everything is evaluated from one mapping ``values`` of named quantities: physical parameters
+(friction, forces, radii), continuous decisions of the action (extra force, grasp angle) and,
+for robot joints, the gravity torques ``g:<arm>`` and the LOCAL frame Jacobian ``J:<arm>`` of the
+arm's tool frame. Values may be floats, numpy arrays with a leading batch axis (Monte-Carlo) or
+CasADi symbols (NLP): the same chain object serves the force pre-check, the NLP and robustness.
+
+Example
+-------
+>>> chain = Chain("fixture", wrench=lambda v: -task_wrench(v),
+...               joints=(ChainJoint("base on table", frame=base_frame, margin=base_margin),))
+>>> chain.margins(values)   # doctest: +SKIP
+{'base on table': 0.42}
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from lgp import spatial
+
+Values = Mapping[str, object]
+PoseFn = Callable[[Values], object]
+"""values -> T_task_joint, the joint frame's pose in the task frame (4x4)."""
+WrenchFn = Callable[[Values], object]
+"""values -> a wrench [N, N·m] (numpy (..., 6) or CasADi 6x1)."""
+MarginFn = Callable[[Values, object], object]
+"""(values, wrench in the joint frame) -> signed margin (numpy (...,) or (..., n); CasADi)."""
+
+
+@dataclass(frozen=True)
+class Load:
+    """A wrench joining the chain at joint ``from_joint`` and every joint after it.
+
+    ``wrench`` is given at the origin of ``frame`` (a pose in the task frame), e.g. the weight of
+    a carried tool at its centre of mass.
+    """
+
+    name: str
+    frame: PoseFn
+    wrench: WrenchFn
+    from_joint: int
+
+
+@dataclass(frozen=True)
+class ChainJoint:
+    """One joint of a chain: a contact, a grasp, or a robot's joints.
+
+    ``needs_kinematics`` marks joints (robot torques) that can only be evaluated once
+    configurations exist; the force pre-check skips them.
+    """
+
+    label: str
+    frame: PoseFn
+    margin: MarginFn
+    needs_kinematics: bool = False
+
+
+@dataclass(frozen=True)
+class Chain:
+    """An ordered forceful kinematic chain with the wrench its first body receives."""
+
+    name: str
+    wrench: WrenchFn
+    joints: tuple[ChainJoint, ...]
+    loads: tuple[Load, ...] = ()
+
+    def joint_wrenches(self, values: Values, with_kinematics: bool = True) -> dict[str, object]:
+        """The wrench each joint transmits, in that joint's frame [N, N·m]."""
+        out = {}
+        for index, joint in enumerate(self.joints):
+            if joint.needs_kinematics and not with_kinematics:
+                continue
+            T_joint_task = spatial.inverse(joint.frame(values))
+            total = spatial.transform_wrench(T_joint_task, self.wrench(values))
+            for load in self.loads:
+                if load.from_joint <= index:
+                    T_joint_load = spatial.compose(T_joint_task, load.frame(values))
+                    total = total + spatial.transform_wrench(T_joint_load, load.wrench(values))
+            out[joint.label] = total
+        return out
+
+    def margins(self, values: Values, with_kinematics: bool = True) -> dict[str, object]:
+        """Signed margin of every joint, keyed ``"<chain>: <joint label>"``."""
+        wrenches = self.joint_wrenches(values, with_kinematics)
+        return {f"{self.name}: {joint.label}": joint.margin(values, wrenches[joint.label])
+                for joint in self.joints if joint.label in wrenches}
+
+
+def worst_margin(margins: Mapping[str, object]) -> tuple[str, float]:
+    """(label, value) of the smallest numeric margin (vector margins reduce by their minimum)."""
+    label, value = min(((k, float(np.min(v))) for k, v in margins.items()), key=lambda kv: kv[1])
+    return label, value
+
+
+def constant_pose(T) -> PoseFn:
+    """A PoseFn that ignores the values (a joint frame fixed in the task frame)."""
+    T = np.asarray(T, dtype=float)
+    return lambda values: T
+
+
+def gravity_wrench(mass_key: str, g_mps2: float = 9.81) -> WrenchFn:
+    """Weight of a body of mass ``values[mass_key]`` [kg] as a wrench in the task axes.
+
+    ``values["R_task_world"]`` is the world's rotation in the task frame (3x3), so the weight
+    ``(0, 0, -m g)`` in the world is ``R_task_world · (0, 0, -m g)`` in task axes.
+    """
+    def wrench(values: Values):
+        mass = values[mass_key]
+        R = values["R_task_world"]
+        down = np.array([0.0, 0.0, -g_mps2])
+        if spatial.is_symbolic(mass, R):
+            force = spatial.matvec(R, down) * mass
+        else:
+            force = spatial.matvec(np.asarray(R), down) * np.asarray(mass, dtype=float)[..., None]
+        return spatial.make_wrench(force, 0.0 * force)
+    return wrench

@@ -1,0 +1,309 @@
+"""The childproof-bottle domain (paper Sec. III-B.1, Fig. 2): push-and-twist the cap, then lift it.
+
+Task wrench ``(0, 0, -f_z, 0, 0, t_z)`` in the lid frame (origin at the cap's top centre, z up).
+Twists: GT (grasp the cap), FT (fingertips), PT (palm), TT (pusher tool held in the hand).
+Fixtures: RF (second arm grasps the bottle), VF (bottle in the vise), SF(T)/SF(M) (the push
+pins the bottle to the table or the rubber mat). FT, PT, TT and SF choose an extra downward
+force ``f_extra`` in [0, f_extra_max] N.
+
+>>> from problems import bottle
+>>> p = bottle.problem(table_mu=0.6, arms=1)     # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+
+import numpy as np
+
+from lgp import spatial
+from lgp.chains import Chain, Load, constant_pose, gravity_wrench
+from lgp.errors import ProblemError
+from lgp.logic import GroundAction, State
+from lgp.problem import ActionSemantics, ContinuousParam, Problem
+from lgp.types import Box, Cylinder
+from problems import common
+from problems.common import action, fact
+from robots.cell import make_cell
+
+
+@dataclass(frozen=True)
+class BottleParams:
+    """Physical parameters of the bottle domain, each with its source."""
+
+    f_z_n: float = 10.0            # task push [N]: DESIGN default (paper gives none)
+    t_z_nm: float = 0.3            # task twist [N·m]: DESIGN default
+    bottle_mass_kg: float = 0.3    # DESIGN default
+    bottle_radius_m: float = 0.04  # base radius: DESIGN default
+    bottle_height_m: float = 0.12  # body height: chosen so the cap sits below the hand's reach limit
+    cap_radius_m: float = 0.025    # DESIGN default
+    cap_height_m: float = 0.02     # chosen: a typical pill-bottle cap
+    table_mu: float = 0.2          # DESIGN: low default (0.6 high variant)
+    mat_mu: float = 0.9            # DESIGN
+    finger_mu: float = 0.5         # finger–cap: authors' code (1.0 high variant for FT)
+    palm_mu: float = 0.5           # DESIGN
+    tool_mu: float = 0.8           # tool tip–cap: DESIGN
+    finger_pad_radius_m: float = 0.0085  # authors' code
+    fingertip_radius_m: float = 0.015    # two fingertips pushing: DESIGN
+    palm_radius_m: float = 0.03          # DESIGN
+    tool_tip_radius_m: float = 0.025     # DESIGN
+    grip_force_n: float = 50.0     # robot hand: authors' code
+    vise_grip_force_n: float = 60.0  # authors' code
+    f_extra_max_n: float = 40.0    # DESIGN bound on the extra downward force
+    tool_mass_kg: float = 0.2      # chosen: a light aluminium pusher
+    tool_length_m: float = 0.15    # chosen: long enough to clear the fingers
+    palm_offset_m: float = 0.1034  # TCP to palm (hand flange) along the approach: URDF
+
+
+NONNEGATIVE = {"f_z_n", "t_z_nm", "table_mu", "mat_mu", "finger_mu", "palm_mu", "tool_mu",
+               "f_extra_max_n"}
+TWISTS = {"grasp_twist": "GT", "finger_twist": "FT", "palm_twist": "PT", "tool_twist": "TT"}
+TAG_ORDER = ("GT", "FT", "PT", "TT", "RF", "VF", "SF(T)", "SF(M)")
+SURFACE_TAG = {"table": "SF(T)", "mat": "SF(M)"}
+
+
+def _validate(params: BottleParams) -> None:
+    for f in fields(params):
+        value = getattr(params, f.name)
+        if not isinstance(value, int | float) or not math.isfinite(value):
+            raise ProblemError(f"bottle.{f.name} must be a finite number, got {value!r}")
+        if f.name in NONNEGATIVE:
+            if value < 0:
+                raise ProblemError(f"bottle.{f.name} must be >= 0, got {value}")
+        elif value <= 0:
+            raise ProblemError(f"bottle.{f.name} must be > 0, got {value}")
+    if params.cap_radius_m > params.bottle_radius_m:
+        raise ProblemError("bottle.cap_radius_m must be <= bottle_radius_m "
+                           f"({params.cap_radius_m} > {params.bottle_radius_m})")
+
+
+# ----------------------------------------------------------------------------- chains
+def _task_wrench(values):
+    """What the pusher exerts on the lid, in the lid frame: (0, 0, -(f_z + f_extra), 0, 0, t_z)."""
+    down = values["f_z"] + values["f_extra"]
+    zero = 0.0 * down
+    if spatial.is_symbolic(down):
+        import casadi as ca
+
+        return ca.vertcat(zero, zero, -down, zero, zero, values["t_z"] + zero)
+    down = np.asarray(down, dtype=float)
+    t_z = np.broadcast_to(np.asarray(values["t_z"], dtype=float), down.shape)
+    zero = np.zeros_like(down)
+    return np.stack([zero, zero, -down, zero, zero, t_z], axis=-1)
+
+
+def _tcp_in_lid(kind: str, p: BottleParams):
+    """values -> T_lid_tcp for each twist kind (grasp_yaw rotates about the lid axis)."""
+    if kind == "grasp_twist":
+        return lambda v: common.top_grasp(-p.cap_height_m / 2, v["grasp_yaw"])
+    if kind == "finger_twist":
+        return lambda v: common.top_grasp(0.0, v["grasp_yaw"])
+    if kind == "palm_twist":
+        return lambda v: common.top_grasp(-p.palm_offset_m, v["grasp_yaw"])
+    # tool_twist: the tool hangs below the TCP, its tip on the lid; grasp at the tool's top end
+    return lambda v: common.top_grasp(p.tool_length_m - 0.02, v["grasp_yaw"])
+
+
+PUSH_FRAME = spatial.pose_from_rotation_translation(spatial.rotation_x(np.pi), np.zeros(3))
+"""T_lid_contact of a push on the cap's top: z points down, into the cap."""
+
+
+def _twist_chain(kind: str, arm: str, p: BottleParams, effort: np.ndarray) -> Chain:
+    tcp = _tcp_in_lid(kind, p)
+    push = constant_pose(PUSH_FRAME)
+    robot = common.robot_joint(arm, tcp, effort)
+    if kind == "grasp_twist":
+        joints = (common.grasp_joint(f"grasp {arm} on cap", tcp, "finger_mu", "pad_radius", "grip"), robot)
+        return Chain(f"twist {arm}", _task_wrench, joints)
+    if kind == "tool_twist":
+        tool_com = lambda v: spatial.translation(np.array([0.0, 0.0, p.tool_length_m / 2]))  # noqa: E731
+        weight = Load("tool weight", tool_com, lambda v: -gravity_wrench("tool_mass")(v), from_joint=1)
+        joints = (common.push_joint("tool tip on cap", push, "tool_mu", "tool_radius"),
+                  common.grasp_joint(f"grasp {arm} on tool", tcp, "finger_mu", "pad_radius", "grip"), robot)
+        return Chain(f"twist {arm}", _task_wrench, joints, loads=(weight,))
+    mu, radius, what = {"finger_twist": ("finger_mu", "fingertip_radius", "fingertips"),
+                        "palm_twist": ("palm_mu", "palm_radius", "palm")}[kind]
+    joints = (common.push_joint(f"{what} {arm} on cap", push, mu, radius), robot)
+    return Chain(f"twist {arm}", _task_wrench, joints)
+
+
+def _fixture_chain(fixture: str, p: BottleParams, effort: np.ndarray) -> Chain:
+    """What holds the bottle: it must supply -(task wrench + bottle weight) to the bottle."""
+    lid_height = p.bottle_height_m + p.cap_height_m
+    reaction = lambda v: -_task_wrench(v)  # noqa: E731
+    com = constant_pose(spatial.translation(np.array([0.0, 0.0, -lid_height / 2])))
+    weight = Load("bottle weight", com, lambda v: -gravity_wrench("bottle_mass")(v), from_joint=0)
+    if fixture in SURFACE_TAG:
+        base = constant_pose(spatial.translation(np.array([0.0, 0.0, -lid_height])))
+        joint = common.push_joint(f"bottle base on {fixture}", base, f"{fixture}_mu", "base_radius")
+        return Chain(f"fixture {fixture}", reaction, (joint,), loads=(weight,))
+    side = lambda v: spatial.compose(  # noqa: E731
+        spatial.translation(np.array([0.0, 0.0, -lid_height])),
+        common.side_grasp(p.bottle_height_m / 2, v["fixture_yaw"]))
+    if fixture == "vise":
+        joint = common.grasp_joint("vise jaws on bottle", side, "finger_mu", "pad_radius", "vise_grip")
+        return Chain("fixture vise", reaction, (joint,), loads=(weight,))
+    joints = (common.grasp_joint(f"grasp {fixture} on bottle", side, "finger_mu", "pad_radius", "grip"),
+              common.robot_joint(fixture, side, effort))
+    return Chain(f"fixture {fixture}", reaction, joints, loads=(weight,))
+
+
+def physical_values(p: BottleParams) -> dict[str, float]:
+    """Nominal values the chains read, keyed as the chains expect."""
+    return {
+        "f_z": p.f_z_n, "t_z": p.t_z_nm, "bottle_mass": p.bottle_mass_kg, "tool_mass": p.tool_mass_kg,
+        "finger_mu": p.finger_mu, "palm_mu": p.palm_mu, "tool_mu": p.tool_mu,
+        "table_mu": p.table_mu, "mat_mu": p.mat_mu,
+        "pad_radius": p.finger_pad_radius_m, "fingertip_radius": p.fingertip_radius_m,
+        "palm_radius": p.palm_radius_m, "tool_radius": p.tool_tip_radius_m,
+        "base_radius": p.bottle_radius_m, "grip": p.grip_force_n, "vise_grip": p.vise_grip_force_n,
+        "R_task_world": np.eye(3),
+    }
+
+
+PERTURBATION_KINDS = {
+    "f_z": "WRENCH", "t_z": "WRENCH", "finger_mu": "FRICTION", "palm_mu": "FRICTION",
+    "tool_mu": "FRICTION", "table_mu": "FRICTION", "mat_mu": "FRICTION",
+    "pad_radius": "RADIUS", "fingertip_radius": "RADIUS", "palm_radius": "RADIUS",
+    "tool_radius": "RADIUS", "base_radius": "RADIUS", "grip": "GRIP_FORCE", "vise_grip": "GRIP_FORCE",
+    "bottle_mass": "MASS", "tool_mass": "MASS",
+}
+
+
+# ----------------------------------------------------------------------------- symbolic domain
+def _actions(arms: tuple[str, ...], surfaces: tuple[str, ...]) -> list[GroundAction]:
+    acts: list[GroundAction] = []
+    for r in arms:
+        acts.append(action("move", (r,), pre=[fact("hand_empty", r)], pre_not=[fact("ready", r)],
+                           add=[fact("ready", r)]))
+        for obj in ("bottle", "tool"):
+            acts.append(action("move_holding", (r, obj), pre=[fact("holding", r, obj)],
+                               pre_not=[fact("ready", r)], add=[fact("ready", r)]))
+        ready_empty = [fact("ready", r), fact("hand_empty", r)]
+        for s in surfaces:
+            acts.append(action("pick", (r, "bottle", s), pre=ready_empty + [fact("on", "bottle", s)],
+                               pre_not=[fact("fixed", "bottle")],
+                               add=[fact("holding", r, "bottle")],
+                               delete=ready_empty + [fact("on", "bottle", s)]))
+        for s in surfaces + ("vise",):
+            acts.append(action("place", (r, "bottle", s), pre=[fact("ready", r), fact("holding", r, "bottle")],
+                               add=[fact("on", "bottle", s), fact("hand_empty", r)],
+                               delete=[fact("ready", r), fact("holding", r, "bottle")]))
+        acts.append(action("pick", (r, "tool", "table"), pre=ready_empty + [fact("on", "tool", "table")],
+                           add=[fact("holding", r, "tool")],
+                           delete=ready_empty + [fact("on", "tool", "table")]))
+        acts.append(action("place", (r, "tool", "table"), pre=[fact("ready", r), fact("holding", r, "tool")],
+                           add=[fact("on", "tool", "table"), fact("hand_empty", r)],
+                           delete=[fact("ready", r), fact("holding", r, "tool")]))
+        acts.append(action("pick", (r, "cap", "bottle"), pre=ready_empty + [fact("twisted", "bottle")],
+                           add=[fact("holding", r, "cap"), fact("cap_removed")], delete=ready_empty))
+        for s in surfaces:
+            acts.append(action("robot_fixture", (r, "bottle", s), pre=ready_empty + [fact("on", "bottle", s)],
+                               add=[fact("fixed_by", "bottle", r), fact("fixed", "bottle")],
+                               delete=ready_empty, tags=["RF"]))
+        for kind, tag in TWISTS.items():
+            hand = [fact("holding", r, "tool")] if kind == "tool_twist" else [fact("hand_empty", r)]
+            base = [fact("ready", r)] + hand
+            fixtures = [(s, [fact("on", "bottle", s)], SURFACE_TAG[s]) for s in surfaces]
+            fixtures.append(("vise", [fact("vised", "bottle")], "VF"))
+            fixtures += [(o, [fact("fixed_by", "bottle", o)], "RF") for o in arms if o != r]
+            for fixture, pre, ftag in fixtures:
+                acts.append(action(kind, (r, "bottle", fixture), pre=base + pre,
+                                   pre_not=[fact("twisted", "bottle")],
+                                   add=[fact("twisted", "bottle")], delete=[fact("ready", r)],
+                                   tags=[tag, ftag]))
+    acts.append(action("vise_fixture", ("vise", "bottle"), pre=[fact("on", "bottle", "vise")],
+                       add=[fact("vised", "bottle"), fact("fixed", "bottle")], tags=["VF"]))
+    return acts
+
+
+# ----------------------------------------------------------------------------- problem
+def problem(*, arms: int = 1, mat: bool = True, bottle_on: str = "table", name: str = "bottle",
+            bottle_xy_m: tuple[float, float] | None = None, **overrides) -> Problem:
+    """The bottle problem; ``overrides`` are BottleParams fields (e.g. ``table_mu=0.6``).
+
+    ``bottle_on`` is "table" or "mat" (needs ``mat=True``). Raises ProblemError naming the
+    field for anything out of range.
+    """
+    unknown = set(overrides) - {f.name for f in fields(BottleParams)}
+    if unknown:
+        raise ProblemError(f"unknown bottle parameter(s) {sorted(unknown)}; valid: "
+                           f"{[f.name for f in fields(BottleParams)]}")
+    params = replace(BottleParams(), **overrides)
+    _validate(params)
+    if bottle_on not in ("table", "mat"):
+        raise ProblemError(f"bottle_on must be 'table' or 'mat', got {bottle_on!r}")
+    if bottle_on == "mat" and not mat:
+        raise ProblemError("bottle_on='mat' needs mat=True")
+    cell = make_cell(arms)
+    scene = _scene(cell, params, mat, bottle_on, bottle_xy_m)
+    arm_names = tuple(a.name for a in cell.arms)
+    surfaces = ("table", "mat") if mat else ("table",)
+    initial = {fact("on", "bottle", bottle_on), fact("on", "tool", "table")}
+    initial |= {fact("hand_empty", r) for r in arm_names}
+    semantics = _Semantics(params, {a.name: np.asarray(a.model.effortLimit) for a in cell.arms}, scene)
+    return Problem(
+        name=name, arms=cell.arms, boxes=scene["boxes"], cylinders=scene["cylinders"],
+        objects=scene["objects"], initial=frozenset(initial), goal=frozenset({fact("cap_removed")}),
+        actions=tuple(_actions(arm_names, surfaces)), semantics=semantics, tag_order=TAG_ORDER,
+        description=f"bottle on {bottle_on}, table mu {params.table_mu}, {arms} arm(s), mat={mat}")
+
+
+def _scene(cell, p: BottleParams, mat: bool, bottle_on: str, bottle_xy_m) -> dict:
+    work = cell.workspace
+    center = work.T_world_box[:3, 3]
+    mat_box = Box("mat", spatial.translation(center + np.array([0.1, 0.12, 0.0025])),
+                  np.array([0.2, 0.2, 0.005]))
+    if bottle_xy_m is None:
+        xy = mat_box.T_world_box[:2, 3] if bottle_on == "mat" else center[:2] + np.array([0.05, -0.12])
+    else:
+        xy = np.asarray(bottle_xy_m, dtype=float)
+    base_z = 0.005 if bottle_on == "mat" else 0.0
+    if not _on_table(cell.table, xy):
+        raise ProblemError(f"bottle_xy_m {tuple(xy)} is off the table top")
+    T_world_bottle = spatial.translation(np.array([xy[0], xy[1], base_z]))
+    T_world_tool = spatial.translation(center + np.array([-0.12, -0.1, 0.0]))
+    if np.linalg.norm(T_world_tool[:2, 3] - xy) < p.bottle_radius_m + 0.03:
+        raise ProblemError("bottle_xy_m places the bottle inside the pusher tool")
+    boxes = (cell.table,) + tuple(cell.vise.bodies) + ((mat_box,) if mat else ())
+    return {"boxes": boxes, "cylinders": (), "mat": mat_box if mat else None,
+            "objects": {"bottle": T_world_bottle, "tool": T_world_tool}, "vise": cell.vise}
+
+
+def _on_table(table: Box, xy) -> bool:
+    half = table.size_m[:2] / 2
+    return bool(np.all(np.abs(np.asarray(xy) - table.T_world_box[:2, 3]) <= half))
+
+
+@dataclass(frozen=True, eq=False)
+class _Semantics:
+    """Maps each ground action to its continuous choices, chains and keyframe constraints."""
+
+    params: BottleParams
+    effort: dict
+    scene: dict
+
+    def __call__(self, act: GroundAction, state: State) -> ActionSemantics:
+        p = self.params
+        physical = physical_values(p)
+        if act.name in TWISTS:
+            arm, _, fixture = act.args
+            chains = (_twist_chain(act.name, arm, p, self.effort[arm]),
+                      _fixture_chain(fixture, p, self.effort.get(fixture)))
+            params = (ContinuousParam("f_extra", 0.0, p.f_extra_max_n, 0.5 * p.f_extra_max_n, "N"),
+                      ContinuousParam("grasp_yaw", -np.pi, np.pi, 0.0, "rad", affects_force=False),
+                      ContinuousParam("fixture_yaw", -np.pi, np.pi, 0.0, "rad", affects_force=False))
+            return ActionSemantics(params=params, chains=chains, physical=physical,
+                                   kinds=PERTURBATION_KINDS, arms=(arm,))
+        if act.name in ("pick", "place", "robot_fixture"):
+            return ActionSemantics(params=(ContinuousParam("grasp_yaw", -np.pi, np.pi, 0.0, "rad",
+                                                           affects_force=False),),
+                                   physical=physical, arms=(act.args[0],))
+        return ActionSemantics(physical=physical)
+
+
+def scene_cylinders(problem_: Problem) -> tuple[Cylinder, ...]:
+    """The bottle as a cylinder at its initial pose (for drawing)."""
+    T = problem_.objects["bottle"]
+    return (Cylinder("bottle", spatial.compose(T, spatial.translation(np.array([0, 0, 0.07]))), 0.04, 0.14),)

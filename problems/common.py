@@ -1,0 +1,87 @@
+"""Pieces both domains share: grasp frames, chain joints, and keyframe builders for pick/place.
+
+Frames: world z is up, the table top is z = 0. The Panda tool frame (TCP) has z along the
+approach and y along the finger closing axis. A lumped parallel-jaw grasp is checked in a frame
+whose z is the closing axis (``GRASP_FROM_TCP``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lgp import spatial
+from lgp.chains import ChainJoint
+from lgp.logic import Fact, GroundAction
+from lgp.mechanics import limit_surface, torque
+
+GRASP_FROM_TCP = spatial.pose_from_rotation_translation(spatial.rotation_x(-np.pi / 2), np.zeros(3))
+"""T_tcp_grasp: the lumped-grasp contact frame (z = closing axis = TCP y)."""
+
+TOP_DOWN = spatial.rotation_x(np.pi)
+"""Rotation of a TCP pointing straight down (approach = world -z)."""
+
+
+def fact(predicate: str, *args: str) -> Fact:
+    return Fact(predicate, tuple(args))
+
+
+def action(name: str, args: tuple[str, ...], pre=(), pre_not=(), add=(), delete=(), tags=()) -> GroundAction:
+    """A ground action; each strategy tag also becomes an effect ``uses(tag)``, so skeletons of
+    different strategies never share a symbolic state sequence."""
+    add = list(add) + [Fact("uses", (tag,)) for tag in tags]
+    return GroundAction(name, tuple(args), frozenset(pre), frozenset(pre_not), frozenset(add),
+                        frozenset(delete), tuple(tags))
+
+
+def top_grasp(height_m: float, yaw):
+    """T_object_tcp of a top-down grasp at ``height_m`` on the object axis, rotated by yaw [rad]."""
+    return spatial.compose(
+        spatial.pose_from_rotation_translation(spatial.rotation_z(yaw), _vec(0.0, 0.0, height_m, yaw)),
+        spatial.pose_from_rotation_translation(TOP_DOWN, np.zeros(3)))
+
+
+def side_grasp(height_m: float, yaw):
+    """T_object_tcp of a horizontal grasp at ``height_m`` on the axis, approaching along yaw."""
+    return spatial.pose_from_rotation_translation(
+        spatial._ops.matmul(spatial.rotation_z(yaw), spatial.rotation_y(np.pi / 2)),
+        _vec(0.0, 0.0, height_m, yaw))
+
+
+def _vec(x, y, z, like):
+    if spatial.is_symbolic(like):
+        import casadi as ca
+
+        return ca.vertcat(x, y, z)
+    return np.array([x, y, z], dtype=float)
+
+
+def grasp_joint(label: str, tcp_frame, mu_key: str, radius_key: str, grip_key: str) -> ChainJoint:
+    """A lumped parallel-jaw grasp joint; ``tcp_frame(values)`` is T_task_tcp."""
+    def frame(values):
+        return spatial.compose(tcp_frame(values), GRASP_FROM_TCP)
+
+    def margin(values, wrench):
+        return limit_surface.grasp_margin(wrench, values[mu_key], values[radius_key], values[grip_key])
+    return ChainJoint(label, frame, margin)
+
+
+def push_joint(label: str, contact_frame, mu_key: str, radius_key: str) -> ChainJoint:
+    """A unilateral push contact; ``contact_frame(values)`` is T_task_contact, z into the body."""
+    def margin(values, wrench):
+        return limit_surface.push_margin(wrench, values[mu_key], values[radius_key])
+    return ChainJoint(label, contact_frame, margin)
+
+
+def robot_joint(arm: str, tcp_frame, effort_limits_nm: np.ndarray, include_gravity: bool = True,
+                sign: float = 1.0) -> ChainJoint:
+    """The arm's joint torques: τ = g(q) + J_local(q)ᵀ w_tcp within the effort limits.
+
+    The chain's wrench (what its first body receives) is what the arm exerts when ``sign`` is
+    +1; a fixture arm holding a body exerts the chain's wrench too (reaction chains already
+    carry the minus sign).
+    """
+    def margin(values, wrench):
+        tau = torque.joint_torques(values[f"g:{arm}"], values[f"J:{arm}"], sign * wrench,
+                                   include_gravity=include_gravity)
+        return torque.torque_margin(tau, effort_limits_nm)
+    return ChainJoint(f"joint torques {arm}", tcp_frame, margin, needs_kinematics=True)
