@@ -56,13 +56,16 @@ class ChainJoint:
     """One joint of a chain: a contact, a grasp, or a robot's joints.
 
     ``needs_kinematics`` marks joints (robot torques) that can only be evaluated once
-    configurations exist; the force pre-check skips them.
+    configurations exist; the force pre-check skips them. ``symbolic`` is False for joints
+    whose margin has no CasADi form (an LP containment check): the NLP leaves them to the
+    pre-check and the Monte-Carlo evaluation, which fix the force choices they depend on.
     """
 
     label: str
     frame: PoseFn
     margin: MarginFn
     needs_kinematics: bool = False
+    symbolic: bool = True
 
 
 @dataclass(frozen=True)
