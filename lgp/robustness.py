@@ -212,14 +212,14 @@ def _margin_table(margins, n: int) -> dict[str, np.ndarray]:
         if arr.ndim != 2 or arr.shape[0] != n:
             raise ProblemError(f"margin_fn must return an (n, m) array with n = {n}, "
                                f"got shape {np.shape(margins)}")
-        items = ((f"margin[{j}]", arr[:, j]) for j in range(arr.shape[1]))
+        items = [(f"margin[{j}]", arr[:, j]) for j in range(arr.shape[1])]
     table = {}
     for label, value in items:
-        arr = np.asarray(value, dtype=float)
-        if arr.ndim < 1 or arr.shape[0] != n:
+        column = np.asarray(value, dtype=float)
+        if column.ndim < 1 or column.shape[0] != n:
             raise ProblemError(f"margin {label!r} must have leading axis n = {n}, "
-                               f"got shape {arr.shape}")
-        table[str(label)] = arr.reshape(n, -1)
+                               f"got shape {column.shape}")
+        table[str(label)] = column.reshape(n, -1)
     return table
 
 
