@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import functools
 import math
 import numbers
 import zlib
@@ -157,17 +158,24 @@ def _nominal_array(name: str, value) -> np.ndarray:
     return arr
 
 
+def _std_of(arr: np.ndarray, kind: ParamKind, sizes: PerturbationSizes) -> np.ndarray:
+    field, relative, _ = _KIND_RULES[kind]
+    size = 0.0 if field is None else getattr(sizes, field)
+    return size * np.abs(arr) if relative else np.full(arr.shape, float(size))
+
+
 def parameter_std(nominal: Mapping[str, float | np.ndarray], kinds: Mapping[str, ParamKind],
                   sizes: PerturbationSizes) -> dict[str, np.ndarray]:
     """Standard deviation of every element of every parameter (same shapes as ``nominal``)."""
     resolved = _resolve_kinds(nominal, kinds)
-    out = {}
-    for name, value in nominal.items():
-        arr = _nominal_array(name, value)
-        field, relative, _ = _KIND_RULES[resolved[name]]
-        size = 0.0 if field is None else getattr(sizes, field)
-        out[name] = size * np.abs(arr) if relative else np.full(arr.shape, float(size))
-    return out
+    return {name: _std_of(_nominal_array(name, value), resolved[name], sizes)
+            for name, value in nominal.items()}
+
+
+@functools.lru_cache(maxsize=4096)
+def _seed_sequence(seed: int, name: str) -> np.random.SeedSequence:
+    """The (immutable, never spawned) seed of one parameter's stream."""
+    return np.random.SeedSequence([seed, zlib.crc32(name.encode())])
 
 
 def sample_parameters(nominal: Mapping[str, float | np.ndarray], kinds: Mapping[str, ParamKind],
@@ -184,22 +192,40 @@ def sample_parameters(nominal: Mapping[str, float | np.ndarray], kinds: Mapping[
         raise ProblemError(f"n must be an integer >= 1, got {n!r}")
     if not isinstance(seed, numbers.Integral) or isinstance(seed, bool) or seed < 0:
         raise ProblemError(f"seed must be an integer >= 0, got {seed!r}")
-    stds = parameter_std(nominal, kinds, sizes)
     resolved = _resolve_kinds(nominal, kinds)
     samples = {}
     for name, value in nominal.items():
         arr = _nominal_array(name, value)
-        std = stds[name]
+        kind = resolved[name]
+        std = _std_of(arr, kind, sizes)
         if not np.any(std):
             samples[name] = np.broadcast_to(arr, (n,) + arr.shape).copy()
             continue
-        rng = np.random.default_rng([int(seed), zlib.crc32(name.encode())])
+        rng = np.random.Generator(np.random.PCG64(_seed_sequence(int(seed), name)))
         draw = arr + std * rng.standard_normal((n,) + arr.shape)
-        floor = _KIND_RULES[resolved[name]][2]
+        floor = _KIND_RULES[kind][2]
         if floor is not None:
             draw = np.maximum(draw, floor * np.abs(arr))
         samples[name] = draw
     return samples
+
+
+def rotation_from_angles(angles_rad) -> np.ndarray:
+    """Rotation matrices ``(..., 3, 3)`` of rotation vectors ``(..., 3)`` [rad] (Rodrigues).
+
+    Turns sampled FRAME_ANGLE parameters (small rotation vectors) into the rotation that
+    perturbs a contact frame. numpy only (Monte-Carlo); exact for any angle.
+    """
+    v = np.asarray(angles_rad, dtype=float)
+    theta = np.linalg.norm(v, axis=-1)[..., None, None]
+    K = np.zeros(v.shape[:-1] + (3, 3))
+    K[..., 0, 1], K[..., 0, 2], K[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    K[..., 1, 0], K[..., 2, 0], K[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
+    small = theta < 1e-8
+    safe = np.where(small, 1.0, theta)
+    a = np.where(small, 1.0 - theta**2 / 6.0, np.sin(safe) / safe)
+    b = np.where(small, 0.5 - theta**2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
+    return np.eye(3) + a * K + b * (K @ K)
 
 
 def _margin_table(margins, n: int) -> dict[str, np.ndarray]:

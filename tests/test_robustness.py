@@ -164,3 +164,13 @@ def test_margin_sigma_vector_parameters():
     expected1 = math.hypot(math.sin(0.1) * std_w[0], math.cos(0.1) * 1.0 * 0.05)
     np.testing.assert_allclose(sigma, [expected0, expected1], rtol=1e-8)
     assert rb.margin_sigma(lambda p: p["w"][0], nominal, {}, sizes) == 0.0
+
+
+def test_rotation_from_angles_matches_scipy():
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(5)
+    v = np.concatenate([rng.normal(scale=0.05, size=(50, 3)), rng.normal(scale=2.0, size=(50, 3)),
+                        np.zeros((1, 3)), np.full((1, 3), 1e-10)])
+    np.testing.assert_allclose(rb.rotation_from_angles(v), Rotation.from_rotvec(v).as_matrix(),
+                               rtol=0, atol=1e-14)
