@@ -68,9 +68,10 @@ def test_lp_matches_convex_hull_on_random_rectangles():
         ref, alpha = hull_margin(w[[0, 1, 5]], corners, mu, forces)
         if abs(alpha - 1.0) < 1e-6:                 # too close to the boundary to compare signs
             continue
-        got = fc.contains(w, corners, mu, forces)
-        assert got == pytest.approx(ref, abs=1e-7)
-        assert (got >= 0) == (ref >= 0)
+        for method in ("lp", "support"):
+            got = fc.contains(w, corners, mu, forces, method=method)
+            assert got == pytest.approx(ref, abs=1e-7), method
+            assert (got >= 0) == (ref >= 0), method
         compared += 1
     assert compared >= 55
 
@@ -139,3 +140,24 @@ def test_invalid_inputs_raise():
         fc.contains(np.full(6, np.nan), corners, 0.5, np.ones(4))
     with pytest.raises(ProblemError, match="corners_xy_m"):
         fc.generators(np.zeros((4, 3)), 0.5)
+
+
+def test_support_method_equals_lp_including_degenerate_samples():
+    rng = np.random.default_rng(7)
+    corners = rectangle(0.5, 0.06, 0.1, 0.0)
+    B = 300
+    w = rng.normal(scale=[4, 4, 1, 1, 1, 1], size=(B, 6))
+    forces = rng.uniform(0.0, 10.0, size=(B, 4))
+    forces[:40, 1:] = 0.0                   # only one corner presses: a planar set
+    forces[40:60, :] = 0.0                  # nothing presses
+    forces[60:80, 2] = -1.0                 # lift-off
+    w[80:100, [0, 1, 5]] = 0.0              # no friction load
+    forces[100:120, :2] = 0.0               # two corners press: still full-dimensional
+    lp = fc.contains(w, corners, 0.5, forces, method="lp")
+    fast = fc.contains(w, corners, 0.5, forces, method="support")
+    np.testing.assert_allclose(fast, lp, rtol=0, atol=1e-9)
+    assert np.all(fast[60:80] == -np.inf) and np.all(fast[80:100] == 1.0)
+    np.testing.assert_allclose(fc.contains(w[:5], corners, 0.0, forces[:5] + 1, method="support"),
+                               -np.inf)
+    with pytest.raises(ProblemError, match="method"):
+        fc.contains(w, corners, 0.5, forces, method="simplex")

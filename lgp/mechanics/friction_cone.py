@@ -61,13 +61,12 @@ def generators(corners_xy_m, mu) -> np.ndarray:
     """
     corners = _corners(corners_xy_m)
     _check("mu", mu, low=0.0, valid=">= 0")
-    mu = float(mu)
-    rows = []
-    for x, y in corners:
-        for tx, ty in _TANGENT_DIRECTIONS:
-            f = np.array([mu * tx, mu * ty, 1.0])
-            rows.append(np.concatenate([f, np.cross([x, y, 0.0], f)]))
-    return np.array(rows)
+    K = corners.shape[0]
+    x = np.repeat(corners[:, 0], GENERATORS_PER_CORNER)
+    y = np.repeat(corners[:, 1], GENERATORS_PER_CORNER)
+    fx, fy = (float(mu) * np.tile(_TANGENT_DIRECTIONS, (K, 1))).T
+    # [f, p × f] with p = (x, y, 0), f = (fx, fy, 1)
+    return np.stack([fx, fy, np.ones(4 * K), y, -x, x * fy - y * fx], axis=1)
 
 
 def friction_generators(corners_xy_m, mu) -> np.ndarray:
@@ -102,7 +101,7 @@ def _alpha_star(w_f: np.ndarray, G_f: np.ndarray, normal_forces: np.ndarray) -> 
     return float(res.x[-1])
 
 
-def contains(wrench_patch, corners_xy_m, mu, corner_normal_forces_n):
+def contains(wrench_patch, corners_xy_m, mu, corner_normal_forces_n, method: str = "lp"):
     """Exact signed margin ``1 - 1/α*`` of the friction-cone containment test (numpy only).
 
     Parameters
@@ -112,6 +111,10 @@ def contains(wrench_patch, corners_xy_m, mu, corner_normal_forces_n):
     corners_xy_m : ``(K, 2)`` corner positions in the patch plane [m].
     mu : friction coefficient [-], >= 0.
     corner_normal_forces_n : ``(K,)`` or ``(B, K)`` normal force at each corner [N].
+    method : ``"lp"`` (default): one ``scipy.optimize.linprog`` (HiGHS) per sample, about
+        2 ms each. ``"support"``: vectorised and also exact, ~1000x faster for Monte-Carlo
+        batches; see :func:`_alpha_star_support` (falls back to the LP for the degenerate
+        samples where fewer than two distinct corners press).
 
     Returns a float (unbatched inputs) or an array ``(B,)``; >= 0 iff the patch holds.
     """
@@ -132,12 +135,68 @@ def contains(wrench_patch, corners_xy_m, mu, corner_normal_forces_n):
     batch = np.broadcast_shapes(wrench.shape[:-1], forces.shape[:-1])
     w_f = np.broadcast_to(wrench[..., [0, 1, 5]], batch + (3,)).reshape(-1, 3)
     N = np.broadcast_to(forces, batch + forces.shape[-1:]).reshape(-1, forces.shape[-1])
+    if method not in ("lp", "support"):
+        raise ProblemError(f"method must be 'lp' or 'support', got {method!r}")
     G_f = friction_generators(corners, mu)
-    margins = np.empty(w_f.shape[0])
-    for b in range(w_f.shape[0]):
-        alpha = _alpha_star(w_f[b], G_f, N[b])
-        margins[b] = 1.0 - 1.0 / alpha if alpha > 0.0 else -np.inf
+    if method == "support":
+        alphas, degenerate = _alpha_star_support(w_f, corners, float(mu), G_f, N)
+        for b in np.flatnonzero(degenerate):
+            alphas[b] = _alpha_star(w_f[b], G_f, N[b])
+    else:
+        alphas = np.array([_alpha_star(w_f[b], G_f, N[b]) for b in range(w_f.shape[0])])
+    with np.errstate(divide="ignore"):
+        margins = np.where(alphas > 0.0, 1.0 - 1.0 / np.where(alphas > 0.0, alphas, 1.0), -np.inf)
     return float(margins[0]) if single else margins
+
+
+def _candidate_normals(corners: np.ndarray) -> np.ndarray:
+    """Unit vectors containing every facet normal of the Minkowski sum, shape ``(M, 3)``.
+
+    Corner c's set lies in the plane spanned by ``u = (1, 0, -y_c)`` and ``v = (0, 1, x_c)``
+    (``(fx, fy, mz) = tx u + ty v``); its diamond's edges run along ``u ± v``. A facet of a
+    Minkowski sum of polygons is a translate of one summand (normal ``u × v``) or the sum of
+    two non-parallel edges (normal ``e_a × e_b``), so these cross products, with both signs,
+    include every facet normal.
+    """
+    u = np.stack([np.ones(len(corners)), np.zeros(len(corners)), -corners[:, 1]], axis=1)
+    v = np.stack([np.zeros(len(corners)), np.ones(len(corners)), corners[:, 0]], axis=1)
+    edges = np.concatenate([u + v, u - v])
+    i, j = np.triu_indices(len(edges), k=1)
+    normals = np.concatenate([np.cross(edges[i], edges[j]), np.cross(u, v)])
+    norms = np.linalg.norm(normals, axis=1)
+    normals = normals[norms > 1e-12 * norms.max()] / norms[norms > 1e-12 * norms.max(), None]
+    return np.concatenate([normals, -normals])
+
+
+def _alpha_star_support(w_f, corners, mu, G_f, N):
+    """α* for a batch from support functions: ``min_d h(d) / (d·w)`` over candidate normals.
+
+    For any direction d with d·w > 0, α·w in P implies α ≤ h_P(d) / (d·w) with the support
+    function ``h_P(d) = Σ_c N_c max_i g_ci·d``; equality holds at the facet the ray leaves
+    through, so the minimum over a superset of the facet normals is exact whenever P is
+    full-dimensional (at least two distinct corners with N_c > 0 and μ > 0). Returns
+    ``(alpha (B,), degenerate (B,) bool)``; degenerate samples must be solved by the LP.
+    """
+    B = w_f.shape[0]
+    alpha = np.full(B, np.inf)
+    zero = ~np.any(w_f != 0.0, axis=1)
+    lifting = np.any(N < 0.0, axis=1)
+    pressing = N > 0.0
+    differ = np.any(corners[:, None, :] != corners[None, :, :], axis=2).astype(float)  # (K, K)
+    distinct = np.einsum("bi,ij,bj->b", pressing.astype(float), differ, pressing.astype(float)) > 0
+    degenerate = ~zero & ~lifting & ~(distinct & (mu > 0.0))
+    alpha[lifting & ~zero] = 0.0
+    todo = ~zero & ~lifting & ~degenerate
+    if np.any(todo):
+        D = _candidate_normals(corners)                                     # (M, 3)
+        K = corners.shape[0]
+        support = (G_f.reshape(K, GENERATORS_PER_CORNER, 3) @ D.T).max(axis=1)   # (K, M)
+        h = N[todo] @ support                                               # (b, M)
+        p = w_f[todo] @ D.T                                                 # (b, M)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(p > 0.0, h / np.where(p > 0.0, p, 1.0), np.inf)
+        alpha[todo] = ratio.min(axis=1)
+    return alpha, degenerate
 
 
 def multiplier_constraints(wrench_patch_sym, corners_xy_m, mu, corner_normal_forces, lam_sym,
