@@ -26,7 +26,9 @@ or friction wrench resisting it) does not matter.
 Signed margin
 -------------
 ``α*`` = the largest scale with ``α* · (fx, fy, mz)`` still representable (an LP, solved with
-``scipy.optimize.linprog``/HiGHS). ``margin = 1 - 1/α*``: 1 for a zero friction wrench,
+``scipy.optimize.linprog``/HiGHS; or, equally exact and vectorised for Monte-Carlo batches,
+``contains(..., method="support")`` from support functions over candidate facet normals).
+``margin = 1 - 1/α*``: 1 for a zero friction wrench,
 >= 0 iff contained, -> -inf as the capacity vanishes. A corner with ``N_c < 0`` (the patch
 lifts off there) makes the margin ``-inf``.
 """
