@@ -112,7 +112,7 @@ PUSH_FRAME = spatial.pose_from_rotation_translation(spatial.rotation_x(np.pi), n
 def _twist_chain(kind: str, arm: str, p: BottleParams, effort: np.ndarray) -> Chain:
     tcp = _tcp_in_lid(kind, p)
     push = constant_pose(PUSH_FRAME)
-    robot = common.robot_joint(arm, tcp, effort)
+    robot = common.robot_joint(arm, effort)
     if kind == "grasp_twist":
         joints = (common.grasp_joint(f"grasp {arm} on cap", tcp, "finger_mu", "pad_radius", "grip"), robot)
         return Chain(f"twist {arm}", _task_wrench, joints)
@@ -145,7 +145,7 @@ def _fixture_chain(fixture: str, p: BottleParams, effort: np.ndarray) -> Chain:
         joint = common.grasp_joint("vise jaws on bottle", side, "finger_mu", "pad_radius", "vise_grip")
         return Chain("fixture vise", reaction, (joint,), loads=(weight,))
     joints = (common.grasp_joint(f"grasp {fixture} on bottle", side, "finger_mu", "pad_radius", "grip"),
-              common.robot_joint(fixture, side, effort))
+              common.robot_joint(fixture, effort))
     return Chain(f"fixture {fixture}", reaction, joints, loads=(weight,))
 
 
@@ -267,7 +267,7 @@ def _scene(cell, p: BottleParams, mat: bool, bottle_on: str, bottle_xy_m) -> dic
     if np.linalg.norm(T_world_tool[:2, 3] - xy) < p.bottle_radius_m + 0.03:
         raise ProblemError("bottle_xy_m places the bottle inside the pusher tool")
     boxes = (cell.table,) + tuple(cell.vise.bodies) + ((mat_box,) if mat else ())
-    return {"boxes": boxes, "cylinders": (), "mat": mat_box if mat else None,
+    return {"boxes": boxes, "cylinders": (), "mat": mat_box if mat else None, "table": cell.table,
             "objects": {"bottle": T_world_bottle, "tool": T_world_tool}, "vise": cell.vise}
 
 
@@ -295,12 +295,82 @@ class _Semantics:
                       ContinuousParam("grasp_yaw", -np.pi, np.pi, 0.0, "rad", affects_force=False),
                       ContinuousParam("fixture_yaw", -np.pi, np.pi, 0.0, "rad", affects_force=False))
             return ActionSemantics(params=params, chains=chains, physical=physical,
-                                   kinds=PERTURBATION_KINDS, arms=(arm,))
+                                   kinds=PERTURBATION_KINDS, arms=(arm,),
+                                   keyframe=_keyframe(act, p, self.scene))
         if act.name in ("pick", "place", "robot_fixture"):
-            return ActionSemantics(params=(ContinuousParam("grasp_yaw", -np.pi, np.pi, 0.0, "rad",
-                                                           affects_force=False),),
-                                   physical=physical, arms=(act.args[0],))
+            grasp = () if act.name == "place" else (
+                ContinuousParam("grasp_yaw", -np.pi, np.pi, 0.0, "rad", affects_force=False),)
+            return ActionSemantics(params=grasp, physical=physical, arms=(act.args[0],),
+                                   keyframe=_keyframe(act, p, self.scene))
         return ActionSemantics(physical=physical)
+
+
+# ----------------------------------------------------------------------------- keyframes
+def _upright_on(ctx, obj: str, region: Box, base_z: float, margin_m: float) -> None:
+    """Keep ``obj`` upright with its base on ``region``'s top, inset by ``margin_m`` [m]."""
+    T = ctx.object_pose(obj)
+    ctx.equal(f"{obj} upright", T[:2, 2])
+    ctx.at_least(f"{obj} upright branch", T[2, 2], 0.5)
+    ctx.equal(f"{obj} on {region.name}", T[2, 3], base_z)
+    center, half = region.T_world_box[:2, 3], region.size_m[:2] / 2 - margin_m
+    for i, axis in enumerate("xy"):
+        ctx.at_least(f"{obj} inside {region.name} ({axis} low)", T[i, 3], center[i] - half[i])
+        ctx.at_least(f"{obj} inside {region.name} ({axis} high)", -T[i, 3], -(center[i] + half[i]))
+
+
+def _keyframe(act: GroundAction, p: BottleParams, scene: dict):
+    """The kinematic constraints of ``act`` as a keyframe builder (None for moves)."""
+    lid = spatial.translation(np.array([0.0, 0.0, p.bottle_height_m + p.cap_height_m]))
+    arm = act.args[0] if act.args else None
+    obj = act.args[1] if len(act.args) > 1 else None
+
+    def grasp_target(ctx, obj_name):
+        if obj_name == "bottle":
+            return spatial.compose(ctx.object_pose("bottle"),
+                                   common.side_grasp(p.bottle_height_m / 2, ctx.param("grasp_yaw")))
+        if obj_name == "tool":
+            return spatial.compose(ctx.object_pose("tool"),
+                                   common.top_grasp(p.tool_length_m - 0.02, ctx.param("grasp_yaw")))
+        return spatial.compose(spatial.compose(ctx.object_pose("bottle"), lid),
+                               common.top_grasp(-p.cap_height_m / 2, ctx.param("grasp_yaw")))
+
+    if act.name in ("pick", "robot_fixture"):
+        def build(ctx):
+            ctx.pose_equal(f"grasp {obj}", ctx.tcp_pose(arm), grasp_target(ctx, obj))
+            if act.name == "pick" and obj != "cap":
+                ctx.attach(obj, arm)
+        return build
+    if act.name == "place":
+        surface = act.args[2]
+
+        def build(ctx):
+            if surface == "vise":
+                jaws = scene["vise"].T_world_jaws
+                T = ctx.object_pose(obj)
+                ctx.equal("bottle between the vise jaws", T[:3, 3],
+                          jaws[:3, 3] - np.array([0.0, 0.0, p.bottle_height_m / 2]))
+                ctx.equal("bottle upright", T[:2, 2])
+            else:
+                region = scene["mat"] if surface == "mat" else scene["table"]
+                base_z = region.T_world_box[2, 3] + region.size_m[2] / 2
+                _upright_on(ctx, obj, region, base_z, p.bottle_radius_m)
+            ctx.detach(obj)
+        return build
+    if act.name in TWISTS:
+        tcp_in_lid = _tcp_in_lid(act.name, p)
+
+        def build(ctx):
+            T_world_lid = spatial.compose(ctx.object_pose("bottle"), lid)
+            ctx.set_task_frame(T_world_lid)
+            yaw = {"grasp_yaw": ctx.param("grasp_yaw")}
+            if act.name == "tool_twist":
+                T_tool = ctx.object_pose("tool")
+                ctx.equal("tool tip on lid", T_tool[:3, 3] - T_world_lid[:3, 3])
+                ctx.equal("tool upright", T_tool[:2, 2])
+            else:
+                ctx.pose_equal("hand on cap", ctx.tcp_pose(arm), spatial.compose(T_world_lid, tcp_in_lid(yaw)))
+        return build
+    return None
 
 
 def scene_cylinders(problem_: Problem) -> tuple[Cylinder, ...]:

@@ -72,16 +72,16 @@ def push_joint(label: str, contact_frame, mu_key: str, radius_key: str) -> Chain
     return ChainJoint(label, contact_frame, margin)
 
 
-def robot_joint(arm: str, tcp_frame, effort_limits_nm: np.ndarray, include_gravity: bool = True,
-                sign: float = 1.0) -> ChainJoint:
+def robot_joint(arm: str, effort_limits_nm: np.ndarray, include_gravity: bool = True) -> ChainJoint:
     """The arm's joint torques: τ = g(q) + J_local(q)ᵀ w_tcp within the effort limits.
 
-    The chain's wrench (what its first body receives) is what the arm exerts when ``sign`` is
-    +1; a fixture arm holding a body exerts the chain's wrench too (reaction chains already
-    carry the minus sign).
+    The joint frame is the arm's actual TCP in the task frame, ``values["T_task_tcp:<arm>"]``,
+    supplied by the NLP from the configuration. The chain's wrench (what its first body
+    receives) is what the arm exerts, also for a fixture arm (reaction chains carry the sign).
     """
     def margin(values, wrench):
-        tau = torque.joint_torques(values[f"g:{arm}"], values[f"J:{arm}"], sign * wrench,
+        tau = torque.joint_torques(values[f"g:{arm}"], values[f"J:{arm}"], wrench,
                                    include_gravity=include_gravity)
         return torque.torque_margin(tau, effort_limits_nm)
-    return ChainJoint(f"joint torques {arm}", tcp_frame, margin, needs_kinematics=True)
+    return ChainJoint(f"joint torques {arm}", lambda values: values[f"T_task_tcp:{arm}"], margin,
+                      needs_kinematics=True)

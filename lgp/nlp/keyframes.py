@@ -1,0 +1,375 @@
+"""Skeleton -> keyframe NLP: one configuration per acting arm per step, solved with IPOPT.
+
+``build`` collects variables and labelled constraints into a ``KeyframeNlp`` that can be
+printed and evaluated without IPOPT; ``solve`` runs IPOPT from several seeded starts.
+
+Decision variables: each acting arm's configuration at each step where it acts [rad], and the
+actions' geometric continuous choices (grasp angles, placements). Force choices (extra pushing
+force, weight position) arrive fixed from the force pre-check, which optimised them over the
+chains' margins. Constraints, each labelled ``(step, action, name)``:
+
+* kinematic equalities written by the domain's keyframe builders (gripper = grasp frame),
+* joint limits (variable bounds),
+* every symbolically available chain margin >= 0 (grasps, pushes, joint torques),
+* keyframe collisions: arm link spheres above the table top, and the two arms' spheres apart.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from lgp import spatial
+from lgp.kinematics import ArmKinematics
+from lgp.logic import Skeleton
+from lgp.problem import Problem
+
+log = logging.getLogger(__name__)
+
+CONSTRAINT_TOLERANCE = 1e-6
+"""Largest violation [m, rad, margin units] accepted from IPOPT as feasible."""
+SPHERE_CLEARANCE_M = 0.0
+"""Required gap between collision spheres and the table top or the other arm's spheres [m]."""
+IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                 "ipopt.max_iter": 300, "ipopt.tol": 1e-8, "ipopt.constr_viol_tol": 1e-7}
+
+
+@dataclass(frozen=True)
+class Constraint:
+    """One labelled constraint block: ``lower <= expr <= upper`` (elementwise)."""
+
+    step: int
+    action: str
+    name: str
+    expr: ca.SX
+    lower: float
+    upper: float
+
+    @property
+    def label(self) -> str:
+        return f"step {self.step} {self.action}: {self.name}"
+
+
+class ArmFunctions:
+    """CasADi functions of one arm, built once per problem and composed into every NLP."""
+
+    def __init__(self, arm):
+        self.arm = arm
+        self.kin = ArmKinematics(arm.model)
+        self.tcp = self.kin.pose_function(arm.tcp_frame)
+        self.jacobian_local = self.kin.jacobian_function(arm.tcp_frame, "local")
+        self.gravity = self.kin.gravity_function()
+        joints = self.kin.joint_pose_exprs()
+        centers, radii, on_table = [], [], []
+        for link in arm.spheres:
+            for c, r in zip(link.centers_m, link.radii_m, strict=True):
+                centers.append(spatial.transform_point(joints[link.joint_id], ca.DM(c)))
+                radii.append(float(r))
+                on_table.append(link.joint_id >= 2 and "finger" not in link.link_name)
+        self.sphere_centers = ca.Function("spheres", [self.kin.q], [ca.horzcat(*centers)]) if centers \
+            else None
+        self.sphere_radii = np.array(radii)
+        self.sphere_table_mask = np.array(on_table, dtype=bool)
+        self.lower = np.asarray(arm.model.lowerPositionLimit, dtype=float)
+        self.upper = np.asarray(arm.model.upperPositionLimit, dtype=float)
+
+
+class StepContext:
+    """What a domain's keyframe builder sees of the NLP at one step."""
+
+    def __init__(self, nlp: KeyframeNlp, step: int, action: str, params: dict):
+        self._nlp, self.step, self.action, self._params = nlp, step, action, params
+
+    def q(self, arm: str) -> ca.SX:
+        return self._nlp.current_q[arm]
+
+    def tcp_pose(self, arm: str) -> ca.SX:
+        """T_world_tcp of ``arm`` at this step [m]."""
+        return self._nlp.functions[arm].tcp(self.q(arm))
+
+    def param(self, name: str):
+        return self._params[name]
+
+    def object_pose(self, obj: str):
+        """T_world_obj before this step's effects (follows the gripper while held)."""
+        return self._nlp.object_pose(obj)
+
+    def attach(self, obj: str, arm: str) -> None:
+        """From now on ``obj`` moves with ``arm``'s gripper, at its pose relative to it now."""
+        T_tcp_obj = spatial.compose(spatial.inverse(self.tcp_pose(arm)), self.object_pose(obj))
+        self._nlp.attached[obj] = (arm, T_tcp_obj)
+
+    def detach(self, obj: str) -> None:
+        """Leave ``obj`` where it is now (its pose at this step)."""
+        pose = self.object_pose(obj)
+        self._nlp.attached.pop(obj, None)
+        self._nlp.poses[obj] = pose
+
+    def set_task_frame(self, T_world_task) -> None:
+        """Pose of the frame the task wrench is given in; chains read every arm's TCP in it."""
+        self._nlp.task_frames[self.step] = T_world_task
+
+    def equal(self, name: str, expr, target=0.0) -> None:
+        self._nlp.add(self.step, self.action, name, ca.vec(ca.SX(expr) - target), 0.0, 0.0)
+
+    def at_least(self, name: str, expr, lower=0.0) -> None:
+        self._nlp.add(self.step, self.action, name, ca.vec(ca.SX(expr)), lower, ca.inf)
+
+    def pose_equal(self, name: str, T_actual, T_target) -> None:
+        """Position and orientation equal: the approach (z) and closing (y) axes coincide.
+
+        Three independent equalities (z ⟂ x_t, z ⟂ y_t, y ⟂ x_t) and two inequalities that
+        select the aligned branch (z·z_t >= 0, y·y_t >= 0).
+        """
+        self.equal(f"{name} position", T_actual[:3, 3] - T_target[:3, 3])
+        x_t, y_t, z_t = T_target[:3, 0], T_target[:3, 1], T_target[:3, 2]
+        y, z = T_actual[:3, 1], T_actual[:3, 2]
+        self.equal(f"{name} orientation", ca.vertcat(ca.dot(z, x_t), ca.dot(z, y_t), ca.dot(y, x_t)))
+        self.at_least(f"{name} orientation branch", ca.vertcat(ca.dot(z, z_t), ca.dot(y, y_t)), 0.0)
+
+
+@dataclass(eq=False)
+class KeyframeNlp:
+    """An inspectable keyframe NLP (variables, labelled constraints, bounds, initial guess)."""
+
+    problem: Problem
+    skeleton: Skeleton
+    functions: dict
+    variables: list = field(default_factory=list)   # (name, SX, lower, upper, initial)
+    constraints: list = field(default_factory=list)
+    cost: ca.SX = field(default_factory=lambda: ca.SX(0.0))
+    current_q: dict = field(default_factory=dict)
+    poses: dict = field(default_factory=dict)
+    attached: dict = field(default_factory=dict)
+    keyframes: list = field(default_factory=list)   # (step, arm, variable name)
+    task_frames: dict = field(default_factory=dict)  # step -> T_world_task
+    chain_values: dict = field(default_factory=dict)  # step -> symbolic values the chains read
+
+    def variable(self, name: str, size: int, lower, upper, initial) -> ca.SX:
+        x = ca.SX.sym(name, size)
+        self.variables.append((name, x, np.broadcast_to(lower, size).astype(float),
+                               np.broadcast_to(upper, size).astype(float),
+                               np.broadcast_to(initial, size).astype(float)))
+        return x
+
+    def add(self, step, action, name, expr, lower, upper) -> None:
+        self.constraints.append(Constraint(step, action, name, expr, lower, upper))
+
+    def object_pose(self, obj: str):
+        if obj in self.attached:
+            arm, T_tcp_obj = self.attached[obj]
+            return spatial.compose(self.functions[arm].tcp(self.current_q[arm]), T_tcp_obj)
+        return self.poses[obj]
+
+    # ------------------------------------------------------------------ assembly
+    def x(self) -> ca.SX:
+        return ca.vertcat(*[v[1] for v in self.variables])
+
+    def bounds(self):
+        cat = lambda i: np.concatenate([v[i] for v in self.variables])  # noqa: E731
+        return cat(2), cat(3), cat(4)
+
+    def g(self) -> ca.SX:
+        return ca.vertcat(*[c.expr for c in self.constraints])
+
+    def g_bounds(self):
+        lo = np.concatenate([np.full(c.expr.numel(), c.lower) for c in self.constraints])
+        hi = np.concatenate([np.full(c.expr.numel(), c.upper) for c in self.constraints])
+        return lo, hi
+
+    def violations(self, x_value: np.ndarray) -> list[tuple[str, float]]:
+        """Labelled constraint violations at ``x_value``, largest first (only those > tolerance)."""
+        f = ca.Function("g", [self.x()], [self.g()])
+        g = np.array(f(x_value)).ravel()
+        out, i = [], 0
+        for c in self.constraints:
+            n = c.expr.numel()
+            part = g[i:i + n]
+            i += n
+            v = float(np.max(np.maximum(c.lower - part, part - c.upper)))
+            if v > CONSTRAINT_TOLERANCE:
+                out.append((c.label, v))
+        return sorted(out, key=lambda kv: -kv[1])
+
+    def describe(self) -> str:
+        lines = [f"KeyframeNlp for {' -> '.join(self.skeleton.names)}",
+                 f"  variables: {self.x().numel()} in {len(self.variables)} blocks",
+                 f"  constraints: {self.g().numel()} in {len(self.constraints)} labelled blocks"]
+        lines += [f"    {c.label} [{c.expr.numel()}]" for c in self.constraints]
+        return "\n".join(lines)
+
+
+def build(problem: Problem, skeleton: Skeleton, functions: dict, force_choices: dict) -> KeyframeNlp:
+    """Build the keyframe NLP of ``skeleton``.
+
+    ``functions`` maps arm names to ``ArmFunctions``; ``force_choices[step]`` holds the fixed
+    values of that step's force parameters (from the pre-check).
+    """
+    nlp = KeyframeNlp(problem, skeleton, functions)
+    nlp.current_q = {a.name: ca.SX(ca.DM(a.q_home)) for a in problem.arms}
+    nlp.poses = {k: ca.DM(np.asarray(v, dtype=float)) for k, v in problem.objects.items()}
+    last_q: dict[str, ca.SX] = {}
+    for step, (act, state) in enumerate(zip(skeleton.actions, skeleton.states, strict=False)):
+        sem = problem.semantics(act, state)
+        for arm in sem.arms:
+            f = functions[arm]
+            q = nlp.variable(f"q_{arm}_s{step}", f.arm.nq, f.lower, f.upper, f.arm.q_home)
+            nlp.current_q[arm] = q
+            nlp.keyframes.append((step, arm, f"q_{arm}_s{step}"))
+            previous = last_q.get(arm, ca.DM(f.arm.q_home))
+            nlp.cost += ca.sumsqr(q - previous)
+            last_q[arm] = q
+        params = dict(force_choices.get(step, {}))
+        for p in sem.params:
+            if p.name not in params:
+                params[p.name] = nlp.variable(f"{p.name}_s{step}", 1, p.lower, p.upper, p.initial)
+        ctx = StepContext(nlp, step, act.label, params)
+        if sem.keyframe is not None:
+            sem.keyframe(ctx)
+        if sem.forceful:
+            _add_chain_constraints(nlp, ctx, sem, params)
+        if sem.arms:
+            _add_collisions(nlp, step, act.label, sem.arms)
+    return nlp
+
+
+def _add_chain_constraints(nlp: KeyframeNlp, ctx: StepContext, sem, params: dict) -> None:
+    values = {k: (ca.DM(v) if isinstance(v, np.ndarray) else v) for k, v in sem.physical.items()}
+    values.update(params)
+    T_world_task = nlp.task_frames.get(ctx.step)
+    if T_world_task is not None:
+        values["R_task_world"] = T_world_task[:3, :3].T
+    for name, f in nlp.functions.items():
+        q = nlp.current_q[name]
+        values[f"g:{name}"] = f.gravity(q)
+        values[f"J:{name}"] = f.jacobian_local(q)
+        if T_world_task is not None:
+            values[f"T_task_tcp:{name}"] = spatial.compose(spatial.inverse(T_world_task), f.tcp(q))
+    nlp.chain_values[ctx.step] = values
+    for chain in sem.chains:
+        wrenches = chain.joint_wrenches(values)
+        for joint in chain.joints:
+            if joint.symbolic and joint.label in wrenches:
+                margin = joint.margin(values, wrenches[joint.label])
+                ctx.at_least(f"{chain.name}: {joint.label} margin", margin, 0.0)
+
+
+def _add_collisions(nlp: KeyframeNlp, step: int, label: str, acting: tuple[str, ...]) -> None:
+    table_top_z = max((b.T_world_box[2, 3] + b.size_m[2] / 2 for b in nlp.problem.boxes
+                       if b.name == "table"), default=None)
+    centers = {}
+    for name, f in nlp.functions.items():
+        if f.sphere_centers is not None:
+            centers[name] = f.sphere_centers(nlp.current_q[name])
+    for arm in acting:
+        f = nlp.functions[arm]
+        if arm in centers and table_top_z is not None:
+            mask = np.flatnonzero(f.sphere_table_mask)
+            z = centers[arm][2, mask.tolist()].T
+            nlp.add(step, label, f"{arm} spheres above table", z - (table_top_z + f.sphere_radii[mask]
+                                                                  + SPHERE_CLEARANCE_M), 0.0, ca.inf)
+        for other in centers:
+            if other == arm or other not in centers:
+                continue
+            fo = nlp.functions[other]
+            a, b = centers[arm], centers[other]
+            gaps = []
+            for i in range(a.shape[1]):
+                d2 = ca.sum1((b - ca.repmat(a[:, i], 1, b.shape[1])) ** 2)
+                gaps.append(d2.T - (f.sphere_radii[i] + fo.sphere_radii + SPHERE_CLEARANCE_M) ** 2)
+            nlp.add(step, label, f"{arm} clear of {other}", ca.vertcat(*gaps), 0.0, ca.inf)
+
+
+@dataclass(frozen=True)
+class KeyframeSolution:
+    """IPOPT's answer for one skeleton: feasible or the labelled violations at the best iterate."""
+
+    success: bool
+    x: np.ndarray
+    objective: float
+    violations: tuple[tuple[str, float], ...]
+    configurations: dict   # (step, arm) -> q [rad]
+    params: dict           # "name_s<step>" -> value
+    starts: int
+    solve_time_s: float
+
+
+def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray) -> np.ndarray:
+    """Improve ``guess`` step by step: solve each step's constraints for its own variables
+    (an IK-like small NLP) with the other variables held at their current guess."""
+    guess = guess.copy()
+    lbx, ubx, _ = nlp.bounds()
+    offsets, i = {}, 0
+    for name, sym, *_ in nlp.variables:
+        offsets[name] = (i, i + sym.numel(), sym)
+        i += sym.numel()
+    steps = sorted({c.step for c in nlp.constraints})
+    x_all = nlp.x()
+    for step in steps:
+        own = [(a, b, s) for name, (a, b, s) in offsets.items() if name.endswith(f"_s{step}")]
+        if not own:
+            continue
+        cons = [c for c in nlp.constraints if c.step == step]
+        idx = np.concatenate([np.arange(a, b) for a, b, _ in own])
+        xs = ca.vertcat(*[s for *_, s in own])
+        others = np.setdiff1d(np.arange(x_all.numel()), idx)
+        fixed = ca.vertcat(*[x_all[int(k)] for k in others])
+        g = ca.substitute(ca.vertcat(*[c.expr for c in cons]), fixed, ca.DM(guess[others]))
+        lo = np.concatenate([np.full(c.expr.numel(), c.lower) for c in cons])
+        hi = np.concatenate([np.full(c.expr.numel(), c.upper) for c in cons])
+        solver = ca.nlpsol("seed", "ipopt", {"x": xs, "f": ca.sumsqr(xs - guess[idx]), "g": g},
+                           IPOPT_OPTIONS)
+        try:
+            out = solver(x0=guess[idx], lbx=lbx[idx], ubx=ubx[idx], lbg=lo, ubg=hi)
+        except RuntimeError as err:
+            log.info("seeding step %d failed: %s", step, err)
+            continue
+        guess[idx] = np.array(out["x"]).ravel()
+    return guess
+
+
+def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0) -> KeyframeSolution:
+    """Solve with IPOPT from ``starts`` seeded initial guesses; keep the best feasible one.
+
+    Every start is first improved step by step (``seed_by_steps``); start 0 begins at the
+    arms' home configurations, later ones at seeded random perturbations of them.
+    """
+    t0 = time.perf_counter()
+    x = nlp.x()
+    lbx, ubx, x0 = nlp.bounds()
+    lbg, ubg = nlp.g_bounds()
+    solver = ca.nlpsol("keyframes", "ipopt", {"x": x, "f": nlp.cost, "g": nlp.g()}, IPOPT_OPTIONS)
+    rng = np.random.default_rng(seed)
+    best = None
+    for attempt in range(starts):
+        guess = x0 if attempt == 0 else np.clip(x0 + rng.normal(0.0, 0.6, x0.shape), lbx, ubx)
+        guess = seed_by_steps(nlp, guess)
+        try:
+            out = solver(x0=guess, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        except RuntimeError as err:  # IPOPT evaluation errors are recorded, not raised
+            log.info("IPOPT start %d failed: %s", attempt, err)
+            continue
+        xv = np.array(out["x"]).ravel()
+        violations = nlp.violations(xv)
+        candidate = (not violations, -float(out["f"]), xv, violations)
+        if best is None or candidate[:2] > best[:2]:
+            best = candidate
+        if not violations:
+            break
+    if best is None:
+        return KeyframeSolution(False, x0, float("inf"), (("IPOPT failed at every start", float("inf")),),
+                                {}, starts, time.perf_counter() - t0)
+    feasible, neg_f, xv, violations = best
+    configurations, params, i = {}, {}, 0
+    for name, sym, *_ in nlp.variables:
+        n = sym.numel()
+        params[name] = xv[i:i + n] if n > 1 else float(xv[i])
+        i += n
+    for step, arm, var in nlp.keyframes:
+        configurations[(step, arm)] = np.asarray(params.pop(var))
+    return KeyframeSolution(feasible, xv, -neg_f, tuple(violations), configurations, params,
+                            attempt + 1, time.perf_counter() - t0)

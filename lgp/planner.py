@@ -1,0 +1,239 @@
+"""solve(problem, config) -> PlanResult: search, prune, optimise, rank.
+
+For each skeleton, shortest first: the force pre-check (chains only) picks the force choices
+(most stable, or most robust in robust mode) and prunes skeletons no choice can stabilise; the
+keyframe NLP then finds configurations and geometric choices; a solved skeleton is scored by
+the Monte-Carlo cost of its forceful actions. Mode ``first`` stops at the first solved
+skeleton; mode ``best`` keeps the lowest total cost (ties: fewer steps) up to ``max_length``.
+Every skeleton tried leaves a ``SkeletonRecord`` saying what happened and why.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from lgp import robustness
+from lgp.errors import ConfigError
+from lgp.logic import Skeleton, enumerate_skeletons
+from lgp.nlp import keyframes
+from lgp.precheck import check_action
+from lgp.problem import Problem
+from lgp.robustness import ParamKind, PerturbationSizes
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Every planner setting in one place (see the field comments for units and ranges)."""
+
+    mode: str = "first"               # "first" (shortest feasible) or "best" (lowest robust cost)
+    robust: bool = False              # choose force parameters by Monte-Carlo cost, not margin
+    max_length: int = 9               # longest skeleton [steps], >= 1
+    time_budget_s: float = 60.0       # wall-clock budget for the search [s], > 0
+    seed: int = 0                     # seeds NLP multi-starts and Monte-Carlo samples
+    nlp_starts: int = 3               # IPOPT starts per skeleton, >= 1
+    forbid: frozenset = frozenset()   # action names or strategy tags never used
+    allow: frozenset | None = None    # if given, only these action names or tags are used
+    perturbations: PerturbationSizes = field(default_factory=PerturbationSizes)
+
+    def __post_init__(self):
+        if self.mode not in ("first", "best"):
+            raise ConfigError(f"mode must be 'first' or 'best', got {self.mode!r}")
+        if not (isinstance(self.max_length, int) and 1 <= self.max_length <= 20):
+            raise ConfigError(f"max_length must be an integer in [1, 20], got {self.max_length!r}")
+        if not (self.time_budget_s > 0):
+            raise ConfigError(f"time_budget_s must be > 0 s, got {self.time_budget_s!r}")
+        if not (isinstance(self.nlp_starts, int) and self.nlp_starts >= 1):
+            raise ConfigError(f"nlp_starts must be an integer >= 1, got {self.nlp_starts!r}")
+        object.__setattr__(self, "forbid", frozenset(self.forbid))
+        if self.allow is not None:
+            object.__setattr__(self, "allow", frozenset(self.allow))
+
+
+@dataclass(frozen=True)
+class Step:
+    """One action of a plan with its continuous choices and keyframe configurations."""
+
+    index: int
+    action: str
+    params: dict          # name -> value (SI units: N, rad, m)
+    configurations: dict  # arm -> q [rad] at this step's keyframe
+    margins: dict         # chain joint label -> nominal margin (forceful steps)
+    probability: float | None = None
+    cost: float | None = None
+
+
+@dataclass(frozen=True)
+class SkeletonRecord:
+    """What happened to one skeleton: outcome in {pruned, nlp_infeasible, solved, skipped}."""
+
+    strategy: str
+    actions: tuple[str, ...]
+    outcome: str
+    reason: str
+    cost: float = math.inf
+    probability: float = 0.0
+    time_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """The planner's answer: the chosen plan (if any) and the record of every skeleton tried."""
+
+    found: bool
+    strategy: str
+    steps: tuple[Step, ...]
+    cost: float
+    probability: float
+    records: tuple[SkeletonRecord, ...]
+    times_s: dict
+    reason: str = ""
+
+    def why_not(self, strategy: str) -> list[str]:
+        """Why each skeleton of ``strategy`` was not chosen, in problem terms."""
+        out = [f"{' -> '.join(r.actions)}: {r.outcome}: {r.reason}"
+               for r in self.records if r.strategy == strategy]
+        return out or [f"no skeleton with strategy {strategy} was enumerated (check forbid/allow, "
+                       "max_length and the problem's arms and objects)"]
+
+
+def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
+    """Plan ``problem``; never raises for an infeasible problem (found=False with reasons)."""
+    config = config or PlannerConfig()
+    t_start = time.perf_counter()
+    times = {"setup": 0.0, "search+precheck": 0.0, "nlp": 0.0, "robustness": 0.0}
+    functions = {arm.name: keyframes.ArmFunctions(arm) for arm in problem.arms}
+    times["setup"] = time.perf_counter() - t_start
+    records: list[SkeletonRecord] = []
+    best: tuple | None = None
+    solved_strategies: set[str] = set()
+    t_phase = time.perf_counter()
+    for skeleton in enumerate_skeletons(problem.initial, problem.goal, problem.actions,
+                                        config.max_length, config.forbid, config.allow):
+        if time.perf_counter() - t_start > config.time_budget_s:
+            records.append(SkeletonRecord("-", (), "skipped", "time budget exhausted"))
+            break
+        strategy = skeleton.strategy(problem.tag_order)
+        if best is not None and config.mode == "first":
+            break
+        if best is not None and len(skeleton) > len(best[1]) and best[2] == 0.0:
+            break  # nothing longer can beat a zero-cost plan
+        if strategy in solved_strategies:
+            continue
+        t_sk = time.perf_counter()
+        choices, prune_reason = _force_choices(problem, skeleton, config)
+        times["search+precheck"] += time.perf_counter() - t_sk
+        if prune_reason:
+            records.append(SkeletonRecord(strategy, skeleton.names, "pruned", prune_reason,
+                                          time_s=time.perf_counter() - t_sk))
+            continue
+        t_nlp = time.perf_counter()
+        nlp = keyframes.build(problem, skeleton, functions, choices)
+        solution = keyframes.solve(nlp, starts=config.nlp_starts, seed=config.seed)
+        times["nlp"] += time.perf_counter() - t_nlp
+        if not solution.success:
+            worst = "; ".join(f"{label} (violated by {v:.2e})" for label, v in solution.violations[:3])
+            records.append(SkeletonRecord(strategy, skeleton.names, "nlp_infeasible", worst,
+                                          time_s=time.perf_counter() - t_sk))
+            continue
+        t_rob = time.perf_counter()
+        steps, cost, probability = _score(problem, skeleton, nlp, solution, choices, config)
+        times["robustness"] += time.perf_counter() - t_rob
+        solved_strategies.add(strategy)
+        records.append(SkeletonRecord(strategy, skeleton.names, "solved",
+                                      f"cost {cost:.3f}, Pr {probability:.2f}", cost, probability,
+                                      time.perf_counter() - t_sk))
+        key = (cost, len(skeleton))
+        if best is None or key < (best[2], len(best[1])):
+            best = (strategy, skeleton, cost, probability, steps)
+    times["search+precheck"] = max(0.0, times["search+precheck"])
+    times["total"] = time.perf_counter() - t_start
+    del t_phase
+    if best is None:
+        reason = "no skeleton up to %d steps is feasible" % config.max_length
+        return PlanResult(False, "", (), math.inf, 0.0, tuple(records), times, reason)
+    strategy, skeleton, cost, probability, steps = best
+    return PlanResult(True, strategy, steps, cost, probability, tuple(records), times)
+
+
+def _force_choices(problem: Problem, skeleton: Skeleton, config: PlannerConfig):
+    """Per forceful step, the force parameters to fix, or a pruning reason."""
+    choices = {}
+    for step, (act, state) in enumerate(zip(skeleton.actions, skeleton.states, strict=False)):
+        sem = problem.semantics(act, state)
+        if not sem.forceful:
+            continue
+        check = check_action(step, act.label, sem)
+        if not check.feasible:
+            return {}, check.reason()
+        choices[step] = check.best_params
+        if config.robust and check.best_params:
+            choices[step] = _robust_choice(sem, check.best_params, config)
+    return choices, ""
+
+
+def _kinds(sem) -> dict:
+    return {k: ParamKind[v] for k, v in sem.kinds.items() if k in sem.physical}
+
+
+def _robust_choice(sem, nominal_choice: dict, config: PlannerConfig) -> dict:
+    """The force parameters (on the pre-check grid) with the lowest Monte-Carlo cost."""
+    from lgp.precheck import GRID_POINTS
+
+    force = [p for p in sem.params if p.affects_force]
+    if len(force) != 1:
+        return nominal_choice
+    p = force[0]
+    best_value, best_cost = nominal_choice[p.name], math.inf
+    for value in np.linspace(p.lower, p.upper, GRID_POINTS // 2 + 1):
+        values = {**sem.physical, **{q.name: q.initial for q in sem.params}, p.name: value}
+        estimate = _monte_carlo(sem, values, config, with_kinematics=False)
+        if estimate.cost < best_cost - 1e-12:
+            best_value, best_cost = float(value), estimate.cost
+    return {p.name: best_value}
+
+
+def _monte_carlo(sem, values: dict, config: PlannerConfig, with_kinematics: bool):
+    def margin_fn(sampled):
+        out = {}
+        for chain in sem.chains:
+            out.update(chain.margins(sampled, with_kinematics=with_kinematics))
+        return out
+    return robustness.monte_carlo(margin_fn, values, _kinds(sem), config.perturbations,
+                                  seed=config.seed)
+
+
+def _score(problem, skeleton, nlp, solution, choices, config):
+    """Steps with nominal margins and the Monte-Carlo cost of every forceful action."""
+    import casadi as ca
+
+    steps, total_cost, total_probability = [], 0.0, 1.0
+    x = nlp.x()
+    for step, (act, state) in enumerate(zip(skeleton.actions, skeleton.states, strict=False)):
+        sem = problem.semantics(act, state)
+        params = {k[: -len(f"_s{step}")]: v for k, v in solution.params.items() if k.endswith(f"_s{step}")}
+        params.update(choices.get(step, {}))
+        configs = {arm: q for (s, arm), q in solution.configurations.items() if s == step}
+        margins, probability, cost = {}, None, None
+        if sem.forceful:
+            symbolic = nlp.chain_values.get(step, {})
+            keys = [k for k, v in symbolic.items() if isinstance(v, ca.SX | ca.MX)]
+            f = ca.Function("values", [x], [symbolic[k] for k in keys])
+            numeric = {k: np.array(v).squeeze() if np.array(v).shape[1] == 1 else np.array(v)
+                       for k, v in zip(keys, f(solution.x), strict=True)}
+            values = {**{k: v for k, v in symbolic.items() if k not in numeric}, **numeric, **params}
+            values = {k: (np.array(v) if isinstance(v, ca.DM) else v) for k, v in values.items()}
+            for chain in sem.chains:
+                margins.update({k: float(np.min(v)) for k, v in chain.margins(values).items()})
+            estimate = _monte_carlo(sem, values, config, with_kinematics=True)
+            probability, cost = estimate.probability, estimate.cost
+            total_cost += cost
+            total_probability *= probability
+        steps.append(Step(step, act.label, params, configs, margins, probability, cost))
+    return tuple(steps), total_cost, total_probability
