@@ -46,7 +46,7 @@ SEED_WEIGHT = 1e-9
 """ε: pull toward the seed [1/rad²]; biases the optimum by < 1e-8 m, keeps it near the seed."""
 HESSIAN_DAMPING = 1e-4
 """λ: Levenberg-Marquardt damping added to the Gauss-Newton Hessian [m²/rad²]."""
-RESTARTS = 4
+RESTARTS = 8
 """Extra attempts from seeded configurations when the first solve does not reach the target."""
 
 IPOPT_OPTIONS = {
