@@ -1,0 +1,522 @@
+"""The nut-twisting domain (paper Sec. III-B.2, Fig. 4): twist a nut on a bolt held by a beam.
+
+Task wrench ``(0, 0, 0, 0, 0, t_z)`` in the nut frame (origin at the nut's centre, z up, x along
+the beam). Twists: FN (the hand grasps the nut top-down and exerts the pure moment t_z), SP (the
+hand holds a spanner fitted on the nut and pushes its handle sideways with F = t_z / L_spanner).
+Fixtures: RF (a second arm grasps one end of the beam), WF (a weight block placed on the beam
+presses it onto the table; the beam–table patch is a four-corner friction cone). Picking a
+weight is forceful too: the grasp must hold the block's weight, so heavy blocks are brittle.
+
+Frames (all z up unless stated): beam frame at the centre of the beam's bottom face, x along
+the beam; nut frame at the nut's centre, ``beam_height + nut_height/2`` above it. The spanner
+handle points along the beam's +x (so the hand's push F is along the beam's y); a weight sits
+on the beam's -x half (clear of the spanner), at signed position ``weight_position_m`` along x.
+
+>>> from problems import nut
+>>> p = nut.problem(arms=2, nut_torque_nm=15.0)     # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+
+import numpy as np
+
+from lgp import spatial
+from lgp.chains import Chain, ChainJoint, Load, constant_pose, gravity_wrench
+from lgp.errors import ProblemError
+from lgp.logic import GroundAction, State
+from lgp.mechanics import beam as beam_model
+from lgp.mechanics import friction_cone
+from lgp.problem import ActionSemantics, ContinuousParam, Problem
+from lgp.types import Box
+from problems import common
+from problems.common import action, fact
+from robots.cell import make_cell
+
+G = 9.81
+
+
+@dataclass(frozen=True)
+class NutParams:
+    """Physical parameters of the nut domain, each with its source."""
+
+    nut_torque_nm: float = 3.0       # task twist t_z [N·m]: DESIGN default (15 "beyond the wrist")
+    weights_kg: tuple = (0.5, 1.0, 2.0, 3.0, 4.5)  # weight blocks offered: DESIGN
+    beam_length_m: float = 0.5       # DESIGN
+    beam_width_m: float = 0.06       # DESIGN
+    beam_height_m: float = 0.04      # DESIGN
+    beam_mass_kg: float = 1.0        # DESIGN
+    beam_mu: float = 0.5             # beam–table friction: DESIGN
+    nut_radius_m: float = 0.012      # chosen: an M16 nut (24 mm across flats) fits the Panda's fingers
+    nut_height_m: float = 0.013      # chosen: M16 nut height
+    finger_mu: float = 0.5           # finger–object: authors' code
+    finger_pad_radius_m: float = 0.0085  # authors' code
+    grip_force_n: float = 50.0       # robot hand: authors' code
+    wrist_limit_nm: float = 12.0     # Panda joint 7 effort limit: URDF (DESIGN)
+    spanner_length_m: float = 0.2    # nut axis to grasp point: chosen, a typical 24 mm spanner
+    spanner_mass_kg: float = 0.15    # chosen: a forged steel spanner of that size
+    spanner_width_m: float = 0.03    # handle width: chosen, fits between the fingers
+    spanner_thickness_m: float = 0.008  # chosen
+    weight_footprint_m: float = 0.06  # block length along the beam (and width): chosen, graspable
+    weight_density_kgm3: float = 7850.0  # steel: chosen; block height = m / (ρ · footprint²)
+    bolt_clearance_m: float = 0.03   # closest weight edge to the bolt axis: chosen, clears nut and fingers
+    fixture_grasp_inset_m: float = 0.02  # RF grasp point inside the beam's end: chosen, finger pad depth
+
+
+POSITIVE = {"beam_length_m", "beam_width_m", "beam_height_m", "nut_radius_m", "nut_height_m",
+            "finger_pad_radius_m", "wrist_limit_nm", "spanner_length_m", "spanner_width_m",
+            "spanner_thickness_m", "weight_footprint_m", "weight_density_kgm3", "nut_torque_nm"}
+"""Fields that must be > 0; every other numeric field must be >= 0."""
+TWISTS = {"finger_twist_nut": "FN", "spanner_twist": "SP"}
+TAG_ORDER = ("FN", "SP", "RF", "WF")
+
+
+def weight_name(k: int) -> str:
+    """Symbolic name of the k-th weight block (``weights_kg[k]``)."""
+    return f"weight{k}"
+
+
+def _validate(p: NutParams) -> None:
+    for f in fields(p):
+        value = getattr(p, f.name)
+        if f.name == "weights_kg":
+            continue
+        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+            raise ProblemError(f"nut.{f.name} must be a finite number, got {value!r}")
+        if f.name in POSITIVE and value <= 0:
+            raise ProblemError(f"nut.{f.name} must be > 0, got {value}")
+        if value < 0:
+            raise ProblemError(f"nut.{f.name} must be >= 0, got {value}")
+    weights = p.weights_kg
+    if not isinstance(weights, tuple | list) or len(weights) == 0:
+        raise ProblemError(f"nut.weights_kg must be a non-empty sequence of masses > 0 kg, got {weights!r}")
+    for k, m in enumerate(weights):
+        if isinstance(m, bool) or not isinstance(m, int | float) or not math.isfinite(m) or m <= 0:
+            raise ProblemError(f"nut.weights_kg[{k}] must be a finite mass > 0 kg, got {m!r}")
+    lo, hi = weight_position_bounds(p)
+    if lo > hi:
+        raise ProblemError(
+            "nut.weight_footprint_m / bolt_clearance_m leave no room for a weight on the beam: need "
+            f"bolt_clearance_m + weight_footprint_m <= beam_length_m/2 (got {p.bolt_clearance_m} + "
+            f"{p.weight_footprint_m} > {p.beam_length_m / 2})")
+    if p.nut_radius_m > p.beam_width_m / 2:
+        raise ProblemError(f"nut.nut_radius_m must be <= beam_width_m/2 = {p.beam_width_m / 2}, "
+                           f"got {p.nut_radius_m}")
+    if p.spanner_length_m > p.beam_length_m / 2:
+        raise ProblemError(f"nut.spanner_length_m must be <= beam_length_m/2 = {p.beam_length_m / 2} "
+                           f"(the handle lies above the beam), got {p.spanner_length_m}")
+    if p.fixture_grasp_inset_m > p.beam_length_m / 2 - p.bolt_clearance_m:
+        raise ProblemError("nut.fixture_grasp_inset_m must be <= beam_length_m/2 - bolt_clearance_m, "
+                           f"got {p.fixture_grasp_inset_m}")
+
+
+def weight_position_bounds(p: NutParams) -> tuple[float, float]:
+    """Bounds [m] of the weight's centre along the beam's x (beam centre = 0): the -x half,
+    the block fully on the beam and its edge at least ``bolt_clearance_m`` from the bolt."""
+    half = p.weight_footprint_m / 2
+    return (-(p.beam_length_m / 2 - half), -(p.bolt_clearance_m + half))
+
+
+def weight_height_m(p: NutParams, mass_kg: float) -> float:
+    """Height [m] of a steel block of the given mass on the square footprint."""
+    return mass_kg / (p.weight_density_kgm3 * p.weight_footprint_m**2)
+
+
+# ----------------------------------------------------------------------------- wrench helpers
+def _stack(*components):
+    """A wrench from six components (numbers, numpy batches or CasADi scalars)."""
+    if spatial.is_symbolic(*components):
+        import casadi as ca
+
+        return ca.vertcat(*components)
+    arrays = np.broadcast_arrays(*[np.asarray(c, dtype=float) for c in components])
+    return np.stack(arrays, axis=-1)
+
+
+def _nut_wrench(kind: str):
+    """values -> the wrench the twisting hand (or spanner) delivers to the nut, in the nut frame.
+
+    FN: the pure moment ``(0, 0, 0, 0, 0, t_z)``. SP: the hand's push ``F = t_z / L`` along +y
+    at the handle (x = L), i.e. ``(0, F, 0, 0, 0, t_z)`` about the nut centre: the nut receives
+    the twist and, through the bolt, the lateral force.
+    """
+    def wrench(values):
+        t_z = values["t_z"]
+        zero = 0.0 * t_z
+        push = t_z / values["spanner_length"] if kind == "spanner_twist" else zero
+        return _stack(zero, push, zero, zero, zero, t_z)
+    return wrench
+
+
+def _robot_joint(arm: str, effort: np.ndarray) -> ChainJoint:
+    """The arm's joint torques (needs kinematics: its frame is the NLP's actual TCP pose)."""
+    return common.robot_joint(arm, effort)
+
+
+def wrist_joint(arm: str, tcp_frame, limit_key: str = "wrist_limit") -> ChainJoint:
+    """The Panda's last joint, without kinematics: its axis is the TCP approach axis (z), so its
+    torque is exactly the moment about TCP z of the wrench the hand exerts (gravity of the
+    hand is symmetric about that axis). Margin ``1 - |m_z| / τ7`` in numpy (batch shape, like
+    the contact margins); in CasADi the two smooth rows ``[1 - m_z/τ7, 1 + m_z/τ7]`` whose
+    minimum it is, so the NLP sees no kink."""
+    def margin(values, wrench):
+        lim = values[limit_key]
+        if spatial.is_symbolic(wrench):
+            import casadi as ca
+
+            m_z = wrench[5]
+            return ca.vertcat(1.0 - m_z / lim, 1.0 + m_z / lim)
+        m_z = np.asarray(wrench, dtype=float)[..., 5]
+        return 1.0 - np.abs(m_z) / np.asarray(lim, dtype=float)
+    return ChainJoint(f"wrist joint {arm}", tcp_frame, margin)
+
+
+# ----------------------------------------------------------------------------- frames
+def T_beam_nut(p: NutParams) -> np.ndarray:
+    """Pose of the nut frame in the beam frame (beam frame: bottom-face centre, x along)."""
+    return spatial.translation(np.array([0.0, 0.0, p.beam_height_m + p.nut_height_m / 2]))
+
+
+def tcp_in_nut(kind: str, p: NutParams):
+    """values -> T_nut_tcp of the twisting hand.
+
+    FN: top-down on the nut's centre, rotated by ``grasp_yaw`` about the nut axis. SP: top-down
+    on the spanner handle at x = L, closing axis across the handle (nut y), so the push F lies
+    along the closing axis and is resisted by the handle's geometry.
+    """
+    if kind == "finger_twist_nut":
+        return lambda v: common.top_grasp(0.0, v["grasp_yaw"])
+    handle = spatial.translation(np.array([p.spanner_length_m, 0.0, 0.0]))
+    T = spatial.compose(handle, common.top_grasp(0.0, 0.0))
+    return constant_pose(T)
+
+
+def fixture_tcp_in_nut(p: NutParams) -> np.ndarray:
+    """T_nut_tcp of the fixture arm (RF) grasping the beam's -x end.
+
+    The hand approaches horizontally along the beam's long axis (TCP z = beam +x), at the beam's
+    mid-height, ``fixture_grasp_inset_m`` inside the end, closing across the beam's width (TCP y
+    = beam y). Why: the nut's twist is a moment about the vertical, which here is perpendicular
+    to the TCP approach axis, so it loads neither the wrist (joint 7 turns about TCP z) nor the
+    grasp's friction (a moment perpendicular to the closing axis is resisted by the jaws'
+    geometry); the spanner's lateral push F (along beam y) lies along the closing axis and
+    reaches the wrist only through the small lever ``nut height above the grasp`` (F·0.03 m).
+    A top-down grasp would instead turn the full t_z into wrist torque (15 > 12 N·m).
+    """
+    x = -p.beam_length_m / 2 + p.fixture_grasp_inset_m
+    z = -(p.beam_height_m / 2 + p.nut_height_m / 2)
+    return spatial.pose_from_rotation_translation(spatial.rotation_y(np.pi / 2), np.array([x, 0.0, z]))
+
+
+def patch_in_nut(p: NutParams) -> np.ndarray:
+    """T_nut_patch: the beam–table patch frame at the beam's bottom-face centre, z up (into the beam)."""
+    return spatial.inverse(T_beam_nut(p))
+
+
+# ----------------------------------------------------------------------------- chains
+def _beam_patch_joint(p: NutParams) -> ChainJoint:
+    """Beam on table: four-corner friction cone with corner forces from the beam model.
+
+    The corner normal forces come from ``beam.corner_normal_forces`` (beam weight plus the block
+    at ``weight_position_m``); they balance fz, mx, my, so only (fx, fy, mz) is tested
+    (friction_cone). The tipping moment of the spanner's lateral push (applied above the table)
+    is not fed back into the normal forces (at most F·0.05 m, a few % of the beam's moment
+    capacity). The check depends on μ and N only through μ·N, so it is evaluated as
+    ``contains(w, corners, 1, μ·N)``, which accepts per-sample (perturbed) μ.
+    """
+    corners = beam_model.beam_corners_xy(p.beam_length_m, p.beam_width_m, p.beam_length_m / 2)
+
+    def margin(values, wrench):
+        if spatial.is_symbolic(wrench):
+            raise ProblemError("beam-on-table friction cone is an LP check (numpy only)")
+        L = values["beam_length"]
+        center = L / 2 + np.asarray(values["weight_position_m"], dtype=float)
+        forces = beam_model.corner_normal_forces(L, values["beam_mass"], values["weight_mass"], center,
+                                                 values["weight_footprint"], G, allow_overhang=True)
+        scaled = np.asarray(values["beam_mu"], dtype=float)[..., None] * forces
+        wrench = np.asarray(wrench, dtype=float)
+        batch = np.broadcast_shapes(wrench.shape[:-1], scaled.shape[:-1])
+        if batch == ():
+            return friction_cone.contains(wrench, corners, 1.0, scaled, method="support")
+        w = np.broadcast_to(wrench, batch + (6,)).reshape(-1, 6)
+        n = np.broadcast_to(scaled, batch + (4,)).reshape(-1, 4)
+        return friction_cone.contains(w, corners, 1.0, n, method="support").reshape(batch)
+    return ChainJoint("beam on table (friction cone)", constant_pose(patch_in_nut(p)), margin, symbolic=False)
+
+
+def twist_chain(kind: str, arm: str, p: NutParams, effort: np.ndarray) -> Chain:
+    """The twisting arm's chain, from the nut out to the arm's joints."""
+    tcp = tcp_in_nut(kind, p)
+    robot = _robot_joint(arm, effort)
+    wrist = wrist_joint(arm, tcp)
+    if kind == "finger_twist_nut":
+        grasp = common.grasp_joint(f"grasp {arm} on nut", tcp, "finger_mu", "pad_radius", "grip")
+        return Chain(f"twist {arm}", _nut_wrench(kind), (grasp, wrist, robot))
+    # spanner: the spanner–nut joint is geometric (the jaws fit the flats): no margin of its own
+    grasp = common.grasp_joint(f"grasp {arm} on spanner", tcp, "finger_mu", "pad_radius", "grip")
+    com = constant_pose(spatial.translation(np.array([p.spanner_length_m / 2, 0.0, 0.0])))
+    weight = Load("spanner weight", com, lambda v: -gravity_wrench("spanner_mass")(v), from_joint=0)
+    return Chain(f"twist {arm}", _nut_wrench(kind), (grasp, wrist, robot), loads=(weight,))
+
+
+def fixture_chain(kind: str, fixture: str, p: NutParams, effort: np.ndarray | None) -> Chain:
+    """What holds the beam: it must supply the reaction of the nut wrench (the bolt is rigid in
+    the beam). ``fixture`` is the fixture arm's name (RF) or a weight's name (WF). The beam's own
+    weight rests on the table in both cases (not carried by the fixture arm)."""
+    base = _nut_wrench(kind)
+    reaction = lambda v: -base(v)  # noqa: E731
+    if fixture.startswith("weight"):
+        return Chain(f"fixture {fixture}", reaction, (_beam_patch_joint(p),))
+    tcp = constant_pose(fixture_tcp_in_nut(p))
+    joints = (common.grasp_joint(f"grasp {fixture} on beam", tcp, "finger_mu", "pad_radius", "grip"),
+              wrist_joint(fixture, tcp), _robot_joint(fixture, effort))
+    return Chain(f"fixture {fixture}", reaction, joints)
+
+
+def weight_pick_chain(arm: str, weight: str, p: NutParams, effort: np.ndarray, mass_kg: float) -> Chain:
+    """Lifting a weight block: a top-down grasp at the block's mid-height holds its gravity.
+
+    Task frame: the block's centre of mass (world-aligned up to yaw). The hand supplies
+    ``-m g`` (upwards), tangential to the pads: stable iff ``m g < 2 μ N`` (≈ 5.1 kg at 50 N,
+    μ 0.5).
+    """
+    tcp = lambda v: common.top_grasp(0.0, v["grasp_yaw"])  # noqa: E731
+    joints = (common.grasp_joint(f"grasp {arm} on {weight}", tcp, "finger_mu", "pad_radius", "grip"),
+              _robot_joint(arm, effort))
+    return Chain(f"lift {weight}", lambda v: -gravity_wrench("weight_mass")(v), joints)
+
+
+def physical_values(p: NutParams, weight_mass_kg: float = 0.0) -> dict[str, object]:
+    """Nominal values the chains read, keyed as the chains expect."""
+    lo, hi = weight_position_bounds(p)
+    return {
+        "t_z": p.nut_torque_nm, "spanner_length": p.spanner_length_m, "spanner_mass": p.spanner_mass_kg,
+        "finger_mu": p.finger_mu, "pad_radius": p.finger_pad_radius_m, "grip": p.grip_force_n,
+        "wrist_limit": p.wrist_limit_nm, "beam_mu": p.beam_mu, "beam_mass": p.beam_mass_kg,
+        "beam_length": p.beam_length_m, "weight_mass": weight_mass_kg,
+        "weight_footprint": p.weight_footprint_m, "weight_position_m": 0.5 * (lo + hi),
+        "R_task_world": np.eye(3),
+    }
+
+
+PERTURBATION_KINDS = {
+    "t_z": "WRENCH", "finger_mu": "FRICTION", "beam_mu": "FRICTION", "pad_radius": "RADIUS",
+    "grip": "GRIP_FORCE", "beam_mass": "MASS", "weight_mass": "MASS", "spanner_mass": "MASS",
+    "weight_position_m": "WEIGHT_POSITION",
+    "spanner_length": "FIXED", "beam_length": "FIXED", "weight_footprint": "FIXED", "wrist_limit": "FIXED",
+}
+
+
+# ----------------------------------------------------------------------------- symbolic domain
+def _actions(arms: tuple[str, ...], weights: tuple[str, ...]) -> list[GroundAction]:
+    acts: list[GroundAction] = []
+    movable = ("spanner",) + weights
+    for r in arms:
+        acts.append(action("move", (r,), pre=[fact("hand_empty", r)], pre_not=[fact("ready", r)],
+                           add=[fact("ready", r)]))
+        for obj in movable:
+            acts.append(action("move_holding", (r, obj), pre=[fact("holding", r, obj)],
+                               pre_not=[fact("ready", r)], add=[fact("ready", r)]))
+        ready_empty = [fact("ready", r), fact("hand_empty", r)]
+        for obj in movable:
+            acts.append(action("pick", (r, obj, "table"), pre=ready_empty + [fact("on", obj, "table")],
+                               add=[fact("holding", r, obj)],
+                               delete=ready_empty + [fact("on", obj, "table")]))
+            acts.append(action("place", (r, obj, "table"), pre=[fact("ready", r), fact("holding", r, obj)],
+                               add=[fact("on", obj, "table"), fact("hand_empty", r)],
+                               delete=[fact("ready", r), fact("holding", r, obj)]))
+        for w in weights:
+            acts.append(action("weight_fixture", (r, w, "beam"),
+                               pre=[fact("ready", r), fact("holding", r, w)],
+                               pre_not=[fact("fixed", "beam")],
+                               add=[fact("on", w, "beam"), fact("weighted_by", "beam", w),
+                                    fact("fixed", "beam"), fact("hand_empty", r)],
+                               delete=[fact("ready", r), fact("holding", r, w)], tags=["WF"]))
+        # one fixture at a time: a second one would only lengthen a plan (and blur its label)
+        acts.append(action("robot_fixture", (r, "beam"), pre=ready_empty, pre_not=[fact("fixed", "beam")],
+                           add=[fact("fixed_by", "beam", r), fact("fixed", "beam")], delete=ready_empty,
+                           tags=["RF"]))
+        for kind, tag in TWISTS.items():
+            hand = [fact("holding", r, "spanner")] if kind == "spanner_twist" else [fact("hand_empty", r)]
+            fixtures = [(o, [fact("fixed_by", "beam", o)], "RF") for o in arms if o != r]
+            fixtures += [(w, [fact("weighted_by", "beam", w)], "WF") for w in weights]
+            for fixture, pre, ftag in fixtures:
+                acts.append(action(kind, (r, "nut", fixture), pre=[fact("ready", r)] + hand + pre,
+                                   pre_not=[fact("nut_twisted")], add=[fact("nut_twisted")],
+                                   delete=[fact("ready", r)], tags=[tag, ftag]))
+    return acts
+
+
+# ----------------------------------------------------------------------------- problem
+def problem(*, arms: int = 1, weights_kg=(0.5, 1.0, 2.0, 3.0, 4.5), nut_torque_nm: float = 3.0,
+            name: str = "nut", beam_xy_m: tuple[float, float] | None = None,
+            spanner_xy_m: tuple[float, float] | None = None, weights_xy_m=None, **overrides) -> Problem:
+    """The nut problem; ``overrides`` are NutParams fields (e.g. ``beam_mu=0.3``).
+
+    ``beam_xy_m``/``spanner_xy_m`` (world xy of the beam's and spanner's centres) and
+    ``weights_xy_m`` (one xy per weight) default to a layout around the cell's workspace.
+    Raises ProblemError naming the field for anything out of range.
+    """
+    valid = {f.name for f in fields(NutParams)} - {"weights_kg", "nut_torque_nm"}
+    unknown = set(overrides) - valid
+    if unknown:
+        raise ProblemError(f"unknown nut parameter(s) {sorted(unknown)}; valid: {sorted(valid)} "
+                           "(and arms, weights_kg, nut_torque_nm, beam_xy_m, spanner_xy_m, weights_xy_m)")
+    if isinstance(arms, bool) or not isinstance(arms, int) or arms not in (1, 2):
+        raise ProblemError(f"nut.arms must be 1 or 2, got {arms!r}")
+    if isinstance(weights_kg, list):
+        weights_kg = tuple(weights_kg)
+    params = replace(NutParams(), weights_kg=weights_kg, nut_torque_nm=nut_torque_nm, **overrides)
+    _validate(params)
+    cell = make_cell(arms)
+    scene = _scene(cell, params, beam_xy_m, spanner_xy_m, weights_xy_m)
+    arm_names = tuple(a.name for a in cell.arms)
+    weights = tuple(weight_name(k) for k in range(len(params.weights_kg)))
+    initial = {fact("on", obj, "table") for obj in ("spanner",) + weights}
+    initial |= {fact("hand_empty", r) for r in arm_names}
+    effort = {a.name: np.asarray(a.model.effortLimit, dtype=float) for a in cell.arms}
+    semantics = _Semantics(params, effort, scene)
+    masses = ", ".join(f"{m:g}" for m in params.weights_kg)
+    return Problem(
+        name=name, arms=cell.arms, boxes=scene["boxes"], cylinders=(), objects=scene["objects"],
+        initial=frozenset(initial), goal=frozenset({fact("nut_twisted")}),
+        actions=tuple(_actions(arm_names, weights)), semantics=semantics, tag_order=TAG_ORDER,
+        description=f"nut torque {params.nut_torque_nm} N·m, {arms} arm(s), weights [{masses}] kg")
+
+
+def _rect_corners(center, yaw, half) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    R = np.array([[c, -s], [s, c]])
+    signs = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float)
+    return np.asarray(center, dtype=float) + (signs * np.asarray(half)) @ R.T
+
+
+def _overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    """Separating-axis test of two convex quadrilaterals (4, 2)."""
+    for poly in (a, b):
+        for i in range(4):
+            edge = poly[(i + 1) % 4] - poly[i]
+            axis = np.array([-edge[1], edge[0]])
+            pa, pb = a @ axis, b @ axis
+            if pa.max() <= pb.min() or pb.max() <= pa.min():
+                return False
+    return True
+
+
+def _xy(field: str, value) -> np.ndarray:
+    try:
+        xy = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ProblemError(f"{field} must be two numbers (x, y) [m], got {value!r}") from exc
+    if xy.shape != (2,) or not np.all(np.isfinite(xy)):
+        raise ProblemError(f"{field} must be two finite numbers (x, y) [m], got {value!r}")
+    return xy
+
+
+def _scene(cell, p: NutParams, beam_xy_m, spanner_xy_m, weights_xy_m) -> dict:
+    """Beam along world y at the workspace centre (its -x end towards robot0); spanner and
+    weights in rows beside it. Checks every footprint is on the table and clear of the others."""
+    center = cell.workspace.T_world_box[:2, 3]
+    beam_yaw = np.pi / 2
+    beam_xy = center if beam_xy_m is None else _xy("beam_xy_m", beam_xy_m)
+    spanner_xy = center + np.array([0.12, 0.0]) if spanner_xy_m is None else _xy("spanner_xy_m", spanner_xy_m)
+    n = len(p.weights_kg)
+    if weights_xy_m is None:
+        pitch = p.weight_footprint_m + 0.03
+        weights_xy = [center + np.array([-0.12, -0.5 * pitch * (n - 1) + pitch * k]) for k in range(n)]
+    else:
+        if not isinstance(weights_xy_m, tuple | list) or len(weights_xy_m) != n:
+            raise ProblemError(f"weights_xy_m must give one (x, y) per weight ({n}), got {weights_xy_m!r}")
+        weights_xy = [_xy(f"weights_xy_m[{k}]", xy) for k, xy in enumerate(weights_xy_m)]
+    half_w = p.weight_footprint_m / 2
+    spanner_total = p.spanner_length_m + 0.03  # handle plus the open-jaw head beyond the nut axis
+    footprints = {
+        "beam": _rect_corners(beam_xy, beam_yaw, (p.beam_length_m / 2, p.beam_width_m / 2)),
+        "spanner": _rect_corners(spanner_xy, beam_yaw, (spanner_total / 2, p.spanner_width_m / 2)),
+    }
+    for k, xy in enumerate(weights_xy):
+        footprints[weight_name(k)] = _rect_corners(xy, 0.0, (half_w, half_w))
+    fixed = {}
+    for body in cell.vise.bodies:
+        R = body.T_world_box
+        fixed[body.name] = _rect_corners(R[:2, 3], math.atan2(R[1, 0], R[0, 0]), body.size_m[:2] / 2)
+    fields_of = {"beam": "beam_xy_m", "spanner": "spanner_xy_m"}
+    fields_of.update({weight_name(k): f"weights_xy_m[{k}]" for k in range(n)})
+    table = cell.table
+    t_center, t_half = table.T_world_box[:2, 3], table.size_m[:2] / 2
+    for obj, corners in footprints.items():
+        if np.any(np.abs(corners - t_center) > t_half + 1e-9):
+            raise ProblemError(f"{fields_of[obj]}: {obj} lies (partly) off the table top "
+                               f"(table x in [{t_center[0] - t_half[0]:.3f}, {t_center[0] + t_half[0]:.3f}], "
+                               f"y in [{t_center[1] - t_half[1]:.3f}, {t_center[1] + t_half[1]:.3f}] m)")
+    names = list(footprints)
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            if _overlap(footprints[a], footprints[b]):
+                raise ProblemError(f"{fields_of[b]}: {b} is placed inside {a} (footprints overlap)")
+        for body, corners in fixed.items():
+            if _overlap(footprints[a], corners):
+                raise ProblemError(f"{fields_of[a]}: {a} is placed inside the {body} (footprints overlap)")
+    top = table.T_world_box[2, 3] + table.size_m[2] / 2
+    R_beam = spatial.rotation_z(beam_yaw)
+    T_world_beam = spatial.pose_from_rotation_translation(R_beam, np.array([beam_xy[0], beam_xy[1], top]))
+    beam_box = Box("beam", spatial.compose(T_world_beam, spatial.translation(
+        np.array([0.0, 0.0, p.beam_height_m / 2]))),
+        np.array([p.beam_length_m, p.beam_width_m, p.beam_height_m]))
+    objects = {
+        "beam": T_world_beam,
+        "nut": spatial.compose(T_world_beam, T_beam_nut(p)),
+        "spanner": spatial.pose_from_rotation_translation(
+            R_beam, np.array([spanner_xy[0], spanner_xy[1], top + p.spanner_thickness_m / 2])),
+    }
+    sizes = {"spanner": np.array([spanner_total, p.spanner_width_m, p.spanner_thickness_m])}
+    for k, xy in enumerate(weights_xy):
+        h = weight_height_m(p, p.weights_kg[k])
+        objects[weight_name(k)] = spatial.translation(np.array([xy[0], xy[1], top + h / 2]))
+        sizes[weight_name(k)] = np.array([p.weight_footprint_m, p.weight_footprint_m, h])
+    boxes = (table,) + tuple(cell.vise.bodies) + (beam_box,)
+    return {"boxes": boxes, "table": table, "beam": beam_box, "objects": objects, "sizes": sizes,
+            "vise": cell.vise}
+
+
+@dataclass(frozen=True, eq=False)
+class _Semantics:
+    """Maps each ground action to its continuous choices and chains (keyframes: not yet)."""
+
+    params: NutParams
+    effort: dict
+    scene: dict
+
+    def _mass(self, weight: str) -> float:
+        return float(self.params.weights_kg[int(weight.removeprefix("weight"))])
+
+    def __call__(self, act: GroundAction, state: State) -> ActionSemantics:
+        p = self.params
+        yaw = ContinuousParam("grasp_yaw", -np.pi, np.pi, 0.0, "rad", affects_force=False)
+        if act.name in TWISTS:
+            arm, _, fixture = act.args
+            is_weight = fixture.startswith("weight")
+            physical = physical_values(p, self._mass(fixture) if is_weight else 0.0)
+            chains = (twist_chain(act.name, arm, p, self.effort[arm]),
+                      fixture_chain(act.name, fixture, p, self.effort.get(fixture)))
+            params = (yaw,) if act.name == "finger_twist_nut" else ()
+            if is_weight:
+                lo, hi = weight_position_bounds(p)
+                params += (ContinuousParam("weight_position_m", lo, hi, 0.5 * (lo + hi), "m"),)
+            return ActionSemantics(params=params, chains=chains, physical=physical,
+                                   kinds=PERTURBATION_KINDS, arms=(arm,))
+        if act.name == "pick" and act.args[1].startswith("weight"):
+            arm, weight = act.args[0], act.args[1]
+            physical = physical_values(p, self._mass(weight))
+            return ActionSemantics(params=(yaw,),
+                                   chains=(weight_pick_chain(arm, weight, p, self.effort[arm],
+                                                             self._mass(weight)),),
+                                   physical=physical, kinds=PERTURBATION_KINDS, arms=(arm,))
+        if act.name in ("pick", "robot_fixture"):
+            return ActionSemantics(params=(yaw,) if act.name == "pick" else (),
+                                   physical=physical_values(p), arms=(act.args[0],))
+        if act.name in ("place", "weight_fixture"):
+            return ActionSemantics(physical=physical_values(p), arms=(act.args[0],))
+        return ActionSemantics(physical=physical_values(p))
