@@ -140,7 +140,7 @@ def _fixture_chain(fixture: str, p: BottleParams, effort: np.ndarray) -> Chain:
         return Chain(f"fixture {fixture}", reaction, (joint,), loads=(weight,))
     side = lambda v: spatial.compose(  # noqa: E731
         spatial.translation(np.array([0.0, 0.0, -lid_height])),
-        common.side_grasp(p.bottle_height_m / 2, v["fixture_yaw"]))
+        common.side_grasp(p.bottle_height_m - 0.02, v["fixture_yaw"]))
     if fixture == "vise":
         joint = common.grasp_joint("vise jaws on bottle", side, "finger_mu", "pad_radius", "vise_grip")
         return Chain("fixture vise", reaction, (joint,), loads=(weight,))
@@ -252,11 +252,11 @@ def problem(*, arms: int = 1, mat: bool = True, bottle_on: str = "table", name: 
 
 def _scene(cell, p: BottleParams, mat: bool, bottle_on: str, bottle_xy_m) -> dict:
     work = cell.workspace
-    center = work.T_world_box[:3, 3]
-    mat_box = Box("mat", spatial.translation(center + np.array([0.1, 0.12, 0.0025])),
+    center = np.array([work.T_world_box[0, 3], work.T_world_box[1, 3], 0.0])  # on the table top
+    mat_box = Box("mat", spatial.translation(center + np.array([0.12, 0.1, 0.0025])),
                   np.array([0.2, 0.2, 0.005]))
     if bottle_xy_m is None:
-        xy = mat_box.T_world_box[:2, 3] if bottle_on == "mat" else center[:2] + np.array([0.05, -0.12])
+        xy = mat_box.T_world_box[:2, 3] if bottle_on == "mat" else center[:2] + np.array([0.12, -0.06])
     else:
         xy = np.asarray(bottle_xy_m, dtype=float)
     base_z = 0.005 if bottle_on == "mat" else 0.0
@@ -327,7 +327,7 @@ def _keyframe(act: GroundAction, p: BottleParams, scene: dict):
     def grasp_target(ctx, obj_name):
         if obj_name == "bottle":
             return spatial.compose(ctx.object_pose("bottle"),
-                                   common.side_grasp(p.bottle_height_m / 2, ctx.param("grasp_yaw")))
+                                   common.side_grasp(p.bottle_height_m - 0.02, ctx.param("grasp_yaw")))
         if obj_name == "tool":
             return spatial.compose(ctx.object_pose("tool"),
                                    common.top_grasp(p.tool_length_m - 0.02, ctx.param("grasp_yaw")))

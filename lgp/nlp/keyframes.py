@@ -35,7 +35,7 @@ CONSTRAINT_TOLERANCE = 1e-6
 SPHERE_CLEARANCE_M = 0.0
 """Required gap between collision spheres and the table top or the other arm's spheres [m]."""
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                 "ipopt.max_iter": 300, "ipopt.tol": 1e-8, "ipopt.constr_viol_tol": 1e-7}
+                 "ipopt.max_iter": 150, "ipopt.max_cpu_time": 2.0, "ipopt.tol": 1e-8, "ipopt.constr_viol_tol": 1e-7}
 
 
 @dataclass(frozen=True)
@@ -64,16 +64,20 @@ class ArmFunctions:
         self.jacobian_local = self.kin.jacobian_function(arm.tcp_frame, "local")
         self.gravity = self.kin.gravity_function()
         joints = self.kin.joint_pose_exprs()
-        centers, radii, on_table = [], [], []
+        centers, radii, on_table, between_arms = [], [], [], []
         for link in arm.spheres:
             for c, r in zip(link.centers_m, link.radii_m, strict=True):
                 centers.append(spatial.transform_point(joints[link.joint_id], ca.DM(c)))
                 radii.append(float(r))
                 on_table.append(link.joint_id >= 2 and "finger" not in link.link_name)
+                between_arms.append("finger" not in link.link_name and "hand" not in link.link_name)
         self.sphere_centers = ca.Function("spheres", [self.kin.q], [ca.horzcat(*centers)]) if centers \
             else None
         self.sphere_radii = np.array(radii)
         self.sphere_table_mask = np.array(on_table, dtype=bool)
+        self.sphere_arm_mask = np.array(between_arms, dtype=bool)
+        """Spheres checked against the other arm: not the hand and fingers, which meet the
+        other arm's at shared objects by design (held bottle, cap)."""
         self.lower = np.asarray(arm.model.lowerPositionLimit, dtype=float)
         self.upper = np.asarray(arm.model.upperPositionLimit, dtype=float)
 
@@ -276,11 +280,12 @@ def _add_collisions(nlp: KeyframeNlp, step: int, label: str, acting: tuple[str, 
             if other == arm or other not in centers:
                 continue
             fo = nlp.functions[other]
-            a, b = centers[arm], centers[other]
+            ia, ib = np.flatnonzero(f.sphere_arm_mask), np.flatnonzero(fo.sphere_arm_mask)
+            a, b = centers[arm][:, ia.tolist()], centers[other][:, ib.tolist()]
             gaps = []
-            for i in range(a.shape[1]):
-                d2 = ca.sum1((b - ca.repmat(a[:, i], 1, b.shape[1])) ** 2)
-                gaps.append(d2.T - (f.sphere_radii[i] + fo.sphere_radii + SPHERE_CLEARANCE_M) ** 2)
+            for k, i in enumerate(ia):
+                d2 = ca.sum1((b - ca.repmat(a[:, k], 1, b.shape[1])) ** 2)
+                gaps.append(d2.T - (f.sphere_radii[i] + fo.sphere_radii[ib] + SPHERE_CLEARANCE_M) ** 2)
             nlp.add(step, label, f"{arm} clear of {other}", ca.vertcat(*gaps), 0.0, ca.inf)
 
 
