@@ -108,9 +108,10 @@ def nut_expected(strategy: str, p: nut.NutParams) -> bool | None:
     SP: the hand pushes F = t_z / L_s along the jaws' closing axis at the TCP: no wrist torque,
     the grasp only holds the spanner's weight (always within the limit surface here).
     RF: a horizontal grasp along the beam: t_z is resisted by the jaws' geometry.
-    WF with FN (pure moment): the four-corner friction cone holds at most
-    μ g (m_beam + m_w) · L/2 (corners at x = ±L/2, the weight position does not matter), and the
-    weight must be liftable first: m_w g < 2 μ_f N_grip.
+    WF with FN (pure moment): Σf_y = 0 pairs the beam's ends, so the friction cone holds
+    μ (L min(R_-, R_+) + W/2 |R_- - R_+|) with end reactions R_± (DESIGN's estimate
+    μ g (m_beam + m_w) L/2 is the case R_- = R_+), best with the weight closest to the bolt;
+    the weight must be liftable first: m_w g < 2 μ_f N_grip.
     WF with SP: the push F acts, in effect, at x = L_s; about the beam's -x end the friction at
     the +x corners (lever L) and the -x corners (lever W/2 only) must balance t_z + F L/2:
     necessary  μ (L R_+ + W/2 R_-) >= t_z + F L/2; sufficient  (F + 2 t_z / L)/2 <= μ R_+ and
@@ -124,13 +125,17 @@ def nut_expected(strategy: str, p: nut.NutParams) -> bool | None:
         return True
     liftable = [m for m in p.weights_kg if m * G < 2 * p.finger_mu * p.grip_force_n]
     L, W = p.beam_length_m, p.beam_width_m
+    lo, hi = nut.weight_position_bounds(p)
     if twist == "FN":
-        capacities = [p.beam_mu * G * (p.beam_mass_kg + m) * L / 2 for m in liftable]
+        capacities = []
+        for m in liftable:   # best position: closest to the bolt (x = hi), see test_nut_problem
+            r_plus = G * (p.beam_mass_kg / 2 + m * (L / 2 + hi) / L)
+            r_minus = G * (p.beam_mass_kg + m) - r_plus
+            capacities.append(p.beam_mu * (L * min(r_plus, r_minus) + W / 2 * abs(r_plus - r_minus)))
         if any(abs(c - t_z) <= 0.01 * t_z for c in capacities):
             return None
         return any(c > t_z for c in capacities)
     F = t_z / p.spanner_length_m
-    lo, hi = nut.weight_position_bounds(p)
     verdicts = set()
     for m in liftable:
         for x in (lo, hi):

@@ -1,0 +1,147 @@
+"""Chain sanity of the nut domain: wrist limit, beam friction cone vs closed form, weight picks."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+
+from lgp.precheck import check_action
+from problems import nut
+
+G = 9.81
+
+
+@functools.cache
+def _problem(arms: int, torque: float):
+    return nut.problem(arms=arms, nut_torque_nm=torque)
+
+
+def _check(problem, label: str):
+    act = next(a for a in problem.actions if a.label == label)
+    sem = problem.semantics(act, problem.initial)
+    return check_action(0, label, sem), sem
+
+
+def test_finger_twist_limited_by_wrist_at_15_nm():
+    check, _ = _check(_problem(2, 15.0), "finger_twist_nut(arm1, nut, arm0)")
+    assert not check.feasible
+    assert "wrist joint arm1" in check.limiting_joint
+    assert check.margin == pytest.approx(1 - 15.0 / 12.0)
+
+
+def test_finger_twist_with_robot_fixture_at_3_nm():
+    check, sem = _check(_problem(2, 3.0), "finger_twist_nut(arm1, nut, arm0)")
+    assert check.feasible
+    margins = {}
+    for chain in sem.chains:
+        margins.update(chain.margins(dict(sem.physical, grasp_yaw=0.3), with_kinematics=False))
+    assert margins["twist arm1: wrist joint arm1"] == pytest.approx(0.75)
+    # the fixture arm's horizontal grasp along the beam: the twist loads neither its wrist nor
+    # its grasp friction
+    assert margins["fixture arm0: wrist joint arm0"] == pytest.approx(1.0)
+    assert margins["fixture arm0: grasp arm0 on beam"] == pytest.approx(1.0)
+
+
+def test_spanner_moves_the_load_off_the_wrist_at_15_nm():
+    check, sem = _check(_problem(2, 15.0), "spanner_twist(arm0, nut, arm1)")
+    assert check.feasible
+    margins = {}
+    for chain in sem.chains:
+        margins.update(chain.margins(dict(sem.physical), with_kinematics=False))
+    p = nut.NutParams()
+    assert margins["twist arm0: wrist joint arm0"] == pytest.approx(1.0)
+    push = 15.0 / p.spanner_length_m
+    lever = p.beam_height_m / 2 + p.nut_height_m / 2
+    assert margins["fixture arm1: wrist joint arm1"] == pytest.approx(1 - push * lever / 12.0)
+    assert margins["twist arm0: grasp arm0 on spanner"] > 0.5
+
+
+def moment_capacity(p: nut.NutParams, mass_kg, x_m, mu=None):
+    """Largest pure moment [N·m] the four-corner friction cone holds, in closed form.
+
+    Σf_y = 0 pairs the two ends: a force f along y at each end (opposite signs) gives L·f, up to
+    f = μ R_light; the heavier end's leftover friction makes a couple across the width,
+    (W/2) μ (R_heavy - R_light). R_± are the beam model's end reactions.
+    """
+    mu = p.beam_mu if mu is None else mu
+    L, W = p.beam_length_m, p.beam_width_m
+    r_plus = G * (p.beam_mass_kg / 2 + mass_kg * (L / 2 + x_m) / L)
+    r_minus = G * (p.beam_mass_kg + mass_kg) - r_plus
+    return mu * (L * np.minimum(r_plus, r_minus) + W / 2 * np.abs(r_plus - r_minus))
+
+
+def test_weight_fixture_threshold_against_design_estimate():
+    """DESIGN estimates the beam's capacity as μ g (m_beam + m_w) L/2, i.e. ≈ 1.45 kg at 3 N·m.
+    That holds for a weight over the bolt; ours must sit at least ``bolt_clearance_m`` off it,
+    which unloads the far end, so the exact friction-cone threshold is higher (1.83 kg): within
+    0.5 kg of the estimate, and the same weights (2, 3, 4.5 kg) pass. The pre-check's margin is
+    checked against the closed form 1 - t_z / capacity at three positions (to 1e-6)."""
+    problem, p = _problem(1, 3.0), nut.NutParams()
+    margins, feasible = [], []
+    lo, hi = nut.weight_position_bounds(p)
+    for k, m in enumerate(p.weights_kg):
+        check, sem = _check(problem, f"finger_twist_nut(arm0, nut, {nut.weight_name(k)})")
+        for x in (lo, 0.5 * (lo + hi), hi):
+            fixture = sem.chains[1]
+            value = fixture.margins(dict(sem.physical, weight_position_m=x), with_kinematics=False)
+            assert value[f"fixture {nut.weight_name(k)}: beam on table (friction cone)"] == pytest.approx(
+                1 - 3.0 / moment_capacity(p, m, x), abs=1e-6)
+        assert check.best_params["weight_position_m"] == pytest.approx(hi)   # closest to the bolt
+        margins.append(check.margin)
+        feasible.append(check.feasible)
+    design = 3.0 / (p.beam_mu * G * p.beam_length_m / 2) - p.beam_mass_kg
+    masses = np.linspace(0.0, 5.0, 50001)
+    exact = masses[np.argmax(moment_capacity(p, masses, hi) >= 3.0)]
+    assert 1.4 < design < 1.5
+    assert design < exact < design + 0.5
+    assert feasible == [m >= exact for m in p.weights_kg] == [m >= design for m in p.weights_kg]
+    assert all(a <= b for a, b in zip(margins, margins[1:], strict=False))
+
+
+def test_heaviest_weight_has_smallest_pick_margin():
+    problem, p = _problem(1, 3.0), nut.NutParams()
+    margins = []
+    for k, m in enumerate(p.weights_kg):
+        check, sem = _check(problem, f"pick(arm0, {nut.weight_name(k)}, table)")
+        assert sem.forceful and check.feasible
+        assert check.margin == pytest.approx(1 - (m * G / (2 * p.finger_mu * p.grip_force_n)) ** 2)
+        assert {"finger_mu", "grip", "weight_mass"} <= set(sem.kinds)
+        margins.append(check.margin)
+    assert int(np.argmin(margins)) == len(margins) - 1
+    # beyond ≈ 5.1 kg the grasp slips
+    heavy = nut.problem(arms=1, weights_kg=(5.5,))
+    check, _ = _check(heavy, "pick(arm0, weight0, table)")
+    assert not check.feasible
+
+
+def test_perturbation_kinds_are_param_kinds_and_present():
+    from lgp.robustness import ParamKind
+
+    problem = _problem(1, 3.0)
+    for label in ("finger_twist_nut(arm0, nut, weight2)", "spanner_twist(arm0, nut, weight2)",
+                  "pick(arm0, weight4, table)"):
+        _, sem = _check(problem, label)
+        assert set(sem.kinds) <= set(sem.physical)
+        assert all(kind in ParamKind.__members__ for kind in sem.kinds.values())
+
+
+def test_friction_cone_accepts_batched_parameters():
+    """Monte-Carlo batches perturb μ, masses and the weight position per sample."""
+    _, sem = _check(_problem(1, 3.0), "finger_twist_nut(arm0, nut, weight2)")
+    values = dict(sem.physical)
+    n = 7
+    values.update(beam_mu=np.linspace(0.3, 0.7, n), weight_mass=np.full(n, 2.0),
+                  weight_position_m=np.full(n, -0.1), t_z=np.full(n, 3.0))
+    m = sem.chains[1].margins(values, with_kinematics=False)["fixture weight2: beam on table (friction cone)"]
+    capacity = moment_capacity(nut.NutParams(), 2.0, -0.1, values["beam_mu"])
+    np.testing.assert_allclose(m, 1 - 3.0 / capacity, atol=1e-6)
+
+
+def test_step_counts_of_the_plans():
+    from lgp.logic import enumerate_skeletons
+
+    problem = _problem(2, 3.0)
+    shortest = next(iter(enumerate_skeletons(problem.initial, problem.goal, problem.actions, 9)))
+    assert len(shortest) == 4 and shortest.strategy(problem.tag_order) == "FN+RF"
