@@ -1,0 +1,30 @@
+"""Planning time of each Table I row (bottle scenarios), median of 5 runs.
+
+Run: python benchmarks/bench_table1.py   (prints one row per scenario)
+"""
+
+import statistics
+import time
+
+from lgp.planner import PlannerConfig, solve
+from problems.scenarios import build_problem, load_scenarios
+
+PAPER_S = {"GT+SF(T)": 177, "GT+RF": 60, "GT+SF(M)": 142, "GT+VF": 95,
+           "A2 GT+SF(M)": 37, "PT+SF(M)": 25, "FT+SF(M)": 63, "TT+SF(M)": 40}
+
+
+def main(repeats: int = 5) -> None:
+    print(f"{'scenario':34s} {'strategy':10s} {'steps':>5s} {'median [s]':>10s} {'paper [s]':>9s}")
+    for scenario in (s for s in load_scenarios() if s.domain == "bottle"):
+        times, result = [], None
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            result = solve(build_problem(scenario), PlannerConfig(forbid=scenario.forbid))
+            times.append(time.perf_counter() - t0)
+        key = ("A2 " if scenario.name.startswith("A2") and result.strategy == "GT+SF(M)" else "") + result.strategy
+        print(f"{scenario.name:34s} {result.strategy:10s} {len(result.steps):5d} "
+              f"{statistics.median(times):10.3f} {PAPER_S.get(key, float('nan')):9.0f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
