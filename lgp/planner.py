@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from lgp import robustness
-from lgp.errors import ConfigError
+from lgp.errors import ConfigError, ModelError
 from lgp.logic import Skeleton, enumerate_skeletons
 from lgp.nlp import keyframes
 from lgp.precheck import check_action
@@ -71,7 +71,11 @@ class Step:
 
 @dataclass(frozen=True)
 class SkeletonRecord:
-    """What happened to one skeleton: outcome in {pruned, nlp_infeasible, solved, skipped}."""
+    """What happened to one skeleton.
+
+    ``outcome`` is one of: pruned (force pre-check), nlp_infeasible (labelled violations),
+    solved, not_modelled (the domain lacks keyframe constraints for an action), skipped.
+    """
 
     strategy: str
     actions: tuple[str, ...]
@@ -113,7 +117,6 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
     records: list[SkeletonRecord] = []
     best: tuple | None = None
     solved_strategies: set[str] = set()
-    t_phase = time.perf_counter()
     for skeleton in enumerate_skeletons(problem.initial, problem.goal, problem.actions,
                                         config.max_length, config.forbid, config.allow):
         if time.perf_counter() - t_start > config.time_budget_s:
@@ -134,7 +137,11 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
                                           time_s=time.perf_counter() - t_sk))
             continue
         t_nlp = time.perf_counter()
-        nlp = keyframes.build(problem, skeleton, functions, choices)
+        try:
+            nlp = keyframes.build(problem, skeleton, functions, choices)
+        except ModelError as err:
+            records.append(SkeletonRecord(strategy, skeleton.names, "not_modelled", str(err)))
+            continue
         solution = keyframes.solve(nlp, starts=config.nlp_starts, seed=config.seed)
         times["nlp"] += time.perf_counter() - t_nlp
         if not solution.success:
@@ -152,11 +159,9 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         key = (cost, len(skeleton))
         if best is None or key < (best[2], len(best[1])):
             best = (strategy, skeleton, cost, probability, steps)
-    times["search+precheck"] = max(0.0, times["search+precheck"])
     times["total"] = time.perf_counter() - t_start
-    del t_phase
     if best is None:
-        reason = "no skeleton up to %d steps is feasible" % config.max_length
+        reason = f"no skeleton up to {config.max_length} steps is feasible"
         return PlanResult(False, "", (), math.inf, 0.0, tuple(records), times, reason)
     strategy, skeleton, cost, probability, steps = best
     return PlanResult(True, strategy, steps, cost, probability, tuple(records), times)

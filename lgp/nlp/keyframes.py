@@ -24,6 +24,7 @@ import casadi as ca
 import numpy as np
 
 from lgp import spatial
+from lgp.errors import ModelError
 from lgp.kinematics import ArmKinematics
 from lgp.logic import Skeleton
 from lgp.problem import Problem
@@ -232,6 +233,9 @@ def build(problem: Problem, skeleton: Skeleton, functions: dict, force_choices: 
             if p.name not in params:
                 params[p.name] = nlp.variable(f"{p.name}_s{step}", 1, p.lower, p.upper, p.initial)
         ctx = StepContext(nlp, step, act.label, params)
+        if sem.arms and sem.keyframe is None:
+            raise ModelError(f"step {step} {act.label}: the domain gives no keyframe constraints "
+                             "for this action, so its configurations cannot be planned")
         if sem.keyframe is not None:
             sem.keyframe(ctx)
         if sem.forceful:
