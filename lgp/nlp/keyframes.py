@@ -49,6 +49,9 @@ class Constraint:
     expr: ca.SX
     lower: float
     upper: float
+    lazy: bool = False
+    """Lazy blocks (arm-arm sphere pairs) enter the solve only row by row, once a solution
+    comes close to violating them (``LAZY_ACTIVATION_M2``)."""
 
     @property
     def label(self) -> str:
@@ -161,8 +164,8 @@ class KeyframeNlp:
                                np.broadcast_to(initial, size).astype(float)))
         return x
 
-    def add(self, step, action, name, expr, lower, upper) -> None:
-        self.constraints.append(Constraint(step, action, name, expr, lower, upper))
+    def add(self, step, action, name, expr, lower, upper, lazy: bool = False) -> None:
+        self.constraints.append(Constraint(step, action, name, expr, lower, upper, lazy))
 
     def object_pose(self, obj: str):
         if obj in self.attached:
@@ -290,7 +293,7 @@ def _add_collisions(nlp: KeyframeNlp, step: int, label: str, acting: tuple[str, 
             for k, i in enumerate(ia):
                 d2 = ca.sum1((b - ca.repmat(a[:, k], 1, b.shape[1])) ** 2)
                 gaps.append(d2.T - (f.sphere_radii[i] + fo.sphere_radii[ib] + SPHERE_CLEARANCE_M) ** 2)
-            nlp.add(step, label, f"{arm} clear of {other}", ca.vertcat(*gaps), 0.0, ca.inf)
+            nlp.add(step, label, f"{arm} clear of {other}", ca.vertcat(*gaps), 0.0, ca.inf, lazy=True)
 
 
 @dataclass(frozen=True)
@@ -307,64 +310,113 @@ class KeyframeSolution:
     solve_time_s: float
 
 
-def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray) -> np.ndarray:
-    """Improve ``guess`` step by step: solve each step's constraints for its own variables
-    (an IK-like small NLP) with the other variables held at their current guess."""
-    guess = guess.copy()
-    lbx, ubx, _ = nlp.bounds()
+def _blocks(nlp: KeyframeNlp):
+    """(name -> (start, stop, symbol)) of every variable block in x."""
     offsets, i = {}, 0
     for name, sym, *_ in nlp.variables:
         offsets[name] = (i, i + sym.numel(), sym)
         i += sym.numel()
-    steps = sorted({c.step for c in nlp.constraints})
-    x_all = nlp.x()
-    for step in steps:
-        own = [(a, b, s) for name, (a, b, s) in offsets.items() if name.endswith(f"_s{step}")]
-        if not own:
+    return offsets
+
+
+def _rows(constraints):
+    expr = ca.vertcat(*[c.expr for c in constraints]) if constraints else ca.SX(0, 1)
+    lo = np.concatenate([np.full(c.expr.numel(), c.lower) for c in constraints]) if constraints else []
+    hi = np.concatenate([np.full(c.expr.numel(), c.upper) for c in constraints]) if constraints else []
+    return expr, np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+
+
+def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray) -> np.ndarray:
+    """Improve ``guess`` step by step: solve each step's eager constraints for that step's own
+    variables (an IK-like small NLP), the other variables entering as fixed parameters."""
+    guess = guess.copy()
+    lbx, ubx, _ = nlp.bounds()
+    blocks = _blocks(nlp)
+    for step in sorted({c.step for c in nlp.constraints}):
+        own = [(a, b, sym) for name, (a, b, sym) in blocks.items() if name.endswith(f"_s{step}")]
+        rest = [(a, b, sym) for name, (a, b, sym) in blocks.items() if not name.endswith(f"_s{step}")]
+        cons = [c for c in nlp.constraints if c.step == step and not c.lazy]
+        if not own or not cons:
             continue
-        cons = [c for c in nlp.constraints if c.step == step]
         idx = np.concatenate([np.arange(a, b) for a, b, _ in own])
-        xs = ca.vertcat(*[s for *_, s in own])
-        others = np.setdiff1d(np.arange(x_all.numel()), idx)
-        fixed = ca.vertcat(*[x_all[int(k)] for k in others])
-        g = ca.substitute(ca.vertcat(*[c.expr for c in cons]), fixed, ca.DM(guess[others]))
-        lo = np.concatenate([np.full(c.expr.numel(), c.lower) for c in cons])
-        hi = np.concatenate([np.full(c.expr.numel(), c.upper) for c in cons])
-        solver = ca.nlpsol("seed", "ipopt", {"x": xs, "f": ca.sumsqr(xs - guess[idx]), "g": g},
+        xs = ca.vertcat(*[sym for *_, sym in own])
+        ps = ca.vertcat(*[sym for *_, sym in rest]) if rest else ca.SX(0, 1)
+        pidx = np.concatenate([np.arange(a, b) for a, b, _ in rest]) if rest else np.zeros(0, int)
+        g, lo, hi = _rows(cons)
+        solver = ca.nlpsol("seed", "ipopt", {"x": xs, "p": ps, "f": ca.sumsqr(xs - guess[idx]), "g": g},
                            IPOPT_OPTIONS)
         try:
-            out = solver(x0=guess[idx], lbx=lbx[idx], ubx=ubx[idx], lbg=lo, ubg=hi)
-        except RuntimeError as err:
+            out = solver(x0=guess[idx], p=guess[pidx], lbx=lbx[idx], ubx=ubx[idx], lbg=lo, ubg=hi)
+        except RuntimeError as err:  # evaluation errors are logged; the guess stays as it was
             log.info("seeding step %d failed: %s", step, err)
             continue
         guess[idx] = np.array(out["x"]).ravel()
     return guess
 
 
+LAZY_ACTIVATION_M2 = 0.01
+"""A lazy sphere pair joins the NLP once its row ``d² − (r1 + r2)²`` falls below this [m²]
+(for sphere pairs of radius sum 0.1 m, a gap of about 4 cm)."""
+LAZY_ROUNDS = 3
+"""Re-solves allowed for adding lazy rows."""
+
+
+def _lazy_rows(nlp: KeyframeNlp):
+    """Each lazy row as (constraint, row index, squared activation threshold) plus a Function."""
+    lazy = [c for c in nlp.constraints if c.lazy]
+    if not lazy:
+        return [], None
+    f = ca.Function("lazy", [nlp.x()], [ca.vertcat(*[c.expr for c in lazy])])
+    rows = [(c, k) for c in lazy for k in range(c.expr.numel())]
+    return rows, f
+
+
+def _solve_once(nlp: KeyframeNlp, active_rows, guess, lbx, ubx):
+    eager = [c for c in nlp.constraints if not c.lazy]
+    g, lo, hi = _rows(eager)
+    if active_rows:
+        g = ca.vertcat(g, *[c.expr[k] for c, k in active_rows])
+        lo = np.concatenate([lo, np.zeros(len(active_rows))])
+        hi = np.concatenate([hi, np.full(len(active_rows), np.inf)])
+    solver = ca.nlpsol("keyframes", "ipopt", {"x": nlp.x(), "f": nlp.cost, "g": g}, IPOPT_OPTIONS)
+    out = solver(x0=guess, lbx=lbx, ubx=ubx, lbg=lo, ubg=hi)
+    return np.array(out["x"]).ravel(), float(out["f"])
+
+
 def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0) -> KeyframeSolution:
     """Solve with IPOPT from ``starts`` seeded initial guesses; keep the best feasible one.
 
     Every start is first improved step by step (``seed_by_steps``); start 0 begins at the
-    arms' home configurations, later ones at seeded random perturbations of them.
+    arms' home configurations, later ones at seeded random perturbations of them. Arm-arm
+    sphere pairs are added lazily: only the pairs a solution brings close are constrained.
     """
     t0 = time.perf_counter()
-    x = nlp.x()
     lbx, ubx, x0 = nlp.bounds()
-    lbg, ubg = nlp.g_bounds()
-    solver = ca.nlpsol("keyframes", "ipopt", {"x": x, "f": nlp.cost, "g": nlp.g()}, IPOPT_OPTIONS)
+    lazy_rows, lazy_f = _lazy_rows(nlp)
     rng = np.random.default_rng(seed)
     best = None
+    attempt = 0
     for attempt in range(starts):
         guess = x0 if attempt == 0 else np.clip(x0 + rng.normal(0.0, 0.6, x0.shape), lbx, ubx)
         guess = seed_by_steps(nlp, guess)
+        active: list = []
         try:
-            out = solver(x0=guess, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            for _ in range(LAZY_ROUNDS + 1):
+                xv, objective = _solve_once(nlp, active, guess, lbx, ubx)
+                if lazy_f is None:
+                    break
+                values = np.array(lazy_f(xv)).ravel()
+                close = [row for row, v in zip(lazy_rows, values, strict=True)
+                         if v < LAZY_ACTIVATION_M2 and row not in active]
+                if not close:
+                    break
+                active += close
+                guess = xv
         except RuntimeError as err:  # IPOPT evaluation errors are recorded, not raised
             log.info("IPOPT start %d failed: %s", attempt, err)
             continue
-        xv = np.array(out["x"]).ravel()
         violations = nlp.violations(xv)
-        candidate = (not violations, -float(out["f"]), xv, violations)
+        candidate = (not violations, -objective, xv, violations)
         if best is None or candidate[:2] > best[:2]:
             best = candidate
         if not violations:
