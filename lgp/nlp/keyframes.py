@@ -39,6 +39,7 @@ IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                  "ipopt.max_iter": 150, "ipopt.max_cpu_time": 2.0, "ipopt.tol": 1e-8, "ipopt.constr_viol_tol": 1e-7}
 
 
+
 @dataclass(frozen=True)
 class Constraint:
     """One labelled constraint block: ``lower <= expr <= upper`` (elementwise)."""
@@ -383,12 +384,19 @@ def _solve_once(nlp: KeyframeNlp, active_rows, guess, lbx, ubx):
     return np.array(out["x"]).ravel(), float(out["f"])
 
 
+def _cost_function(nlp: KeyframeNlp) -> ca.Function:
+    return ca.Function("cost", [nlp.x()], [nlp.cost])
+
+
 def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0) -> KeyframeSolution:
     """Solve with IPOPT from ``starts`` seeded initial guesses; keep the best feasible one.
 
     Every start is first improved step by step (``seed_by_steps``); start 0 begins at the
-    arms' home configurations, later ones at seeded random perturbations of them. Arm-arm
-    sphere pairs are added lazily: only the pairs a solution brings close are constrained.
+    arms' home configurations, later ones at seeded random perturbations of them. Each step's
+    constraints involve only its own and earlier variables, so when every step's small NLP
+    succeeds and the lazy rows hold, the step-wise point is feasible for the whole NLP and is
+    returned as it is; otherwise the whole NLP is solved from it. Arm-arm sphere pairs are
+    added lazily: only the pairs a solution brings close are constrained.
     """
     t0 = time.perf_counter()
     lbx, ubx, x0 = nlp.bounds()
@@ -399,6 +407,9 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0) -> KeyframeSolution:
     for attempt in range(starts):
         guess = x0 if attempt == 0 else np.clip(x0 + rng.normal(0.0, 0.6, x0.shape), lbx, ubx)
         guess = seed_by_steps(nlp, guess)
+        if not nlp.violations(guess):  # the step-wise solution already satisfies everything
+            best = (True, -float(_cost_function(nlp)(guess)), guess, [])
+            break
         active: list = []
         try:
             for _ in range(LAZY_ROUNDS + 1):
