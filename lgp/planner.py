@@ -38,6 +38,7 @@ class PlannerConfig:
     time_budget_s: float = 60.0       # wall-clock budget for the search [s], > 0
     seed: int = 0                     # seeds NLP multi-starts and Monte-Carlo samples
     nlp_starts: int = 3               # IPOPT starts per skeleton, >= 1
+    nlp_tries_per_strategy: int = 2   # skeletons of one strategy sent to the NLP before giving up, >= 1
     forbid: frozenset = frozenset()   # action names or strategy tags never used
     allow: frozenset | None = None    # if given, only these action names or tags are used
     perturbations: PerturbationSizes = field(default_factory=PerturbationSizes)
@@ -51,6 +52,9 @@ class PlannerConfig:
             raise ConfigError(f"time_budget_s must be > 0 s, got {self.time_budget_s!r}")
         if not (isinstance(self.nlp_starts, int) and self.nlp_starts >= 1):
             raise ConfigError(f"nlp_starts must be an integer >= 1, got {self.nlp_starts!r}")
+        if not (isinstance(self.nlp_tries_per_strategy, int) and self.nlp_tries_per_strategy >= 1):
+            raise ConfigError("nlp_tries_per_strategy must be an integer >= 1, got "
+                              f"{self.nlp_tries_per_strategy!r}")
         object.__setattr__(self, "forbid", frozenset(self.forbid))
         if self.allow is not None:
             object.__setattr__(self, "allow", frozenset(self.allow))
@@ -117,6 +121,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
     records: list[SkeletonRecord] = []
     best: tuple | None = None
     solved_strategies: set[str] = set()
+    nlp_failures: dict[str, int] = {}
     for skeleton in enumerate_skeletons(problem.initial, problem.goal, problem.actions,
                                         config.max_length, config.forbid, config.allow):
         if time.perf_counter() - t_start > config.time_budget_s:
@@ -128,6 +133,11 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         if best is not None and len(skeleton) > len(best[1]) and best[2] == 0.0:
             break  # nothing longer can beat a zero-cost plan
         if strategy in solved_strategies:
+            continue
+        if nlp_failures.get(strategy, 0) >= config.nlp_tries_per_strategy:
+            records.append(SkeletonRecord(strategy, skeleton.names, "skipped",
+                                          f"{config.nlp_tries_per_strategy} skeletons of this strategy "
+                                          "already failed the NLP (PlannerConfig.nlp_tries_per_strategy)"))
             continue
         t_sk = time.perf_counter()
         choices, prune_reason = _force_choices(problem, skeleton, config)
@@ -145,6 +155,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         solution = keyframes.solve(nlp, starts=config.nlp_starts, seed=config.seed)
         times["nlp"] += time.perf_counter() - t_nlp
         if not solution.success:
+            nlp_failures[strategy] = nlp_failures.get(strategy, 0) + 1
             worst = "; ".join(f"{label} (violated by {v:.2e})" for label, v in solution.violations[:3])
             records.append(SkeletonRecord(strategy, skeleton.names, "nlp_infeasible", worst,
                                           time_s=time.perf_counter() - t_sk))

@@ -58,8 +58,9 @@ class PerturbationSizes:
     absolute in the stated unit. All are >= 0 and finite.
     """
 
-    friction_rel: float = 0.1
-    """Relative std of friction coefficients [-]."""
+    friction_rel: float = 0.2
+    """Relative std of friction coefficients [-] (chosen: friction coefficients between
+    household surfaces are rarely known better than ±20 %)."""
     wrench_rel: float = 0.1
     """Relative std of each task-wrench component [-]."""
     frame_angle_rad: float = 0.05

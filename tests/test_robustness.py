@@ -34,7 +34,7 @@ def test_sizes_validation_names_field(field, value):
 
 def test_sizes_defaults():
     sizes = rb.PerturbationSizes()
-    assert (sizes.friction_rel, sizes.samples, sizes.seed) == (0.1, 100, 0)
+    assert (sizes.friction_rel, sizes.samples, sizes.seed) == (0.2, 100, 0)
     with pytest.raises(AttributeError):
         sizes.samples = 5  # frozen
 
@@ -55,7 +55,7 @@ def test_sampling_shapes_reproducibility_and_statistics():
     np.testing.assert_array_equal(a["fixed"], 3.0)
     np.testing.assert_array_equal(a["w"][:, [0, 1, 3, 4]], 0.0)   # relative: zero stays zero
     # standard deviations as documented (tolerance: 3 % relative at 20000 samples)
-    for name, expected in [("mu", 0.05), ("r", 0.002), ("grip", 5.0), ("x", 0.02), ("m", 0.05)]:
+    for name, expected in [("mu", 0.5 * sizes.friction_rel), ("r", 0.002), ("grip", 5.0), ("x", 0.02), ("m", 0.05)]:
         assert np.std(a[name]) == pytest.approx(expected, rel=0.03), name
     assert np.std(a["w"][:, 2]) == pytest.approx(1.0, rel=0.03)
     np.testing.assert_allclose(np.std(a["angle"], axis=0), 0.05, rtol=0.03)
@@ -90,7 +90,7 @@ def test_bad_parameter_descriptions_raise():
 
 def test_monte_carlo_matches_surrogate_on_linear_case():
     nominal, kinds = linear_case()
-    sizes = rb.PerturbationSizes(samples=4000, seed=3)
+    sizes = rb.PerturbationSizes(friction_rel=0.1, samples=4000, seed=3)
     est = rb.monte_carlo(lambda p: {"slide": p["mu"] * p["normal"] - p["force"]}, nominal, kinds, sizes)
     sigma = rb.margin_sigma(lambda p: p["mu"] * p["normal"] - p["force"], nominal, kinds, sizes)
     assert sigma == pytest.approx(0.1 * 0.5 * 20.0, rel=1e-9)

@@ -1,0 +1,39 @@
+"""Robust mode (mode='best', robust=True) chooses between strategies as the paper's Fig. 5:
+a fixture other than the table when the table is brittle, GT over the push twists; and the
+planner is deterministic for a given seed."""
+
+import numpy as np
+import pytest
+
+from lgp.planner import PlannerConfig, solve
+from problems import bottle
+
+ROBUST = PlannerConfig(mode="best", robust=True, time_budget_s=120)
+
+
+@pytest.mark.slow
+def test_high_table_mu_two_arms_avoids_the_table():
+    result = solve(bottle.problem(table_mu=0.6, arms=2), ROBUST)
+    assert result.found
+    assert "SF(T)" not in result.strategy
+    table = [r for r in result.records if r.strategy == "GT+SF(T)" and r.outcome == "solved"]
+    assert table and table[0].cost > result.cost      # the table plan was solved, and lost on cost
+
+
+@pytest.mark.slow
+def test_bottle_on_mat_twists_by_grasp():
+    result = solve(bottle.problem(bottle_on="mat", arms=1), ROBUST)
+    assert result.found and result.strategy.startswith("GT+")
+    costs = {r.strategy: r.cost for r in result.records if r.outcome == "solved"}
+    assert costs["GT+SF(M)"] < costs["PT+SF(M)"]
+
+
+@pytest.mark.slow
+def test_same_seed_same_plan():
+    problem = bottle.problem(table_mu=0.2, arms=2)
+    a, b = solve(problem, PlannerConfig(seed=3)), solve(problem, PlannerConfig(seed=3))
+    assert a.strategy == b.strategy and len(a.steps) == len(b.steps)
+    for sa, sb in zip(a.steps, b.steps, strict=True):
+        assert sa.action == sb.action
+        for arm, q in sa.configurations.items():
+            np.testing.assert_array_equal(q, sb.configurations[arm])
