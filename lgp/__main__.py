@@ -53,6 +53,12 @@ def _summary(result: PlanResult) -> str:
             lines.append(f"  {step.index + 1}. {step.action}" + (f" [{extra}]" if extra else "") + pr)
     else:
         lines.append(f"no plan found: {result.reason}")
+    if result.verification is not None:
+        v = result.verification
+        checked = ", ".join(f"{n} {k}" for k, n in v.checks.items())
+        lines.append(("verified" if v.passed else "VERIFICATION FAILED") + f" ({checked}; smallest mesh "
+                     f"clearance {v.min_clearance_m * 1000:.1f} mm)")
+        lines += [f"  {failure}" for failure in v.failures]
     lines.append("times [s]: " + ", ".join(f"{k} {v:.3f}" for k, v in result.times_s.items()))
     seen = set()
     lines.append("other strategies:")

@@ -24,6 +24,7 @@ from lgp.nlp import keyframes
 from lgp.precheck import check_action
 from lgp.problem import Problem
 from lgp.robustness import ParamKind, PerturbationSizes
+from lgp.verify import Verification, verify
 
 log = logging.getLogger(__name__)
 
@@ -102,6 +103,9 @@ class PlanResult:
     records: tuple[SkeletonRecord, ...]
     times_s: dict
     reason: str = ""
+    verification: Verification | None = None
+    """Independent re-check of the chosen plan (Pinocchio FK, joint limits, numpy margins,
+    coal mesh clearances); a plan that fails it is still returned, flagged here."""
 
     def why_not(self, strategy: str) -> list[str]:
         """Why each skeleton of ``strategy`` was not chosen, in problem terms."""
@@ -169,13 +173,19 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
                                       time.perf_counter() - t_sk))
         key = (cost, len(skeleton))
         if best is None or key < (best[2], len(best[1])):
-            best = (strategy, skeleton, cost, probability, steps)
+            best = (strategy, skeleton, cost, probability, steps, nlp, solution)
     times["total"] = time.perf_counter() - t_start
     if best is None:
         reason = f"no skeleton up to {config.max_length} steps is feasible"
         return PlanResult(False, "", (), math.inf, 0.0, tuple(records), times, reason)
-    strategy, skeleton, cost, probability, steps = best
-    return PlanResult(True, strategy, steps, cost, probability, tuple(records), times)
+    strategy, skeleton, cost, probability, steps, nlp, solution = best
+    t_verify = time.perf_counter()
+    verification = verify(problem, nlp, solution, {s.index: s.margins for s in steps if s.margins})
+    times["verify"] = time.perf_counter() - t_verify
+    if not verification.passed:
+        log.warning("plan %s failed verification: %s", strategy, "; ".join(verification.failures))
+    return PlanResult(True, strategy, steps, cost, probability, tuple(records), times,
+                      verification=verification)
 
 
 def _force_choices(problem: Problem, skeleton: Skeleton, config: PlannerConfig):

@@ -36,7 +36,7 @@ class BottleParams:
     t_z_nm: float = 0.3            # task twist [N·m]: DESIGN default
     bottle_mass_kg: float = 0.3    # DESIGN default
     bottle_radius_m: float = 0.04  # base radius: DESIGN default
-    bottle_height_m: float = 0.12  # body height: chosen so the cap sits below the hand's reach limit
+    bottle_height_m: float = 0.16  # body height: chosen so a side grasp near the top clears the vise jaws
     cap_radius_m: float = 0.025    # DESIGN default
     cap_height_m: float = 0.02     # chosen: a typical pill-bottle cap
     table_mu: float = 0.2          # DESIGN: low default (0.6 high variant)
@@ -336,7 +336,7 @@ def _keyframe(act: GroundAction, p: BottleParams, scene: dict):
 
     if act.name in ("pick", "robot_fixture"):
         def build(ctx):
-            ctx.pose_equal(f"grasp {obj}", ctx.tcp_pose(arm), grasp_target(ctx, obj))
+            ctx.gripper_at(f"grasp {obj}", arm, grasp_target(ctx, obj))
             if act.name == "pick" and obj != "cap":
                 ctx.attach(obj, arm)
         return build
@@ -347,8 +347,9 @@ def _keyframe(act: GroundAction, p: BottleParams, scene: dict):
             if surface == "vise":
                 jaws = scene["vise"].T_world_jaws
                 T = ctx.object_pose(obj)
-                ctx.equal("bottle between the vise jaws", T[:3, 3],
-                          jaws[:3, 3] - np.array([0.0, 0.0, p.bottle_height_m / 2]))
+                jaw_bottom = min(b.T_world_box[2, 3] - b.size_m[2] / 2 for b in scene["vise"].bodies
+                                 if "jaw" in b.name)
+                ctx.equal("bottle between the vise jaws", T[:3, 3], [jaws[0, 3], jaws[1, 3], jaw_bottom])
                 ctx.equal("bottle upright", T[:2, 2])
             else:
                 region = scene["mat"] if surface == "mat" else scene["table"]
@@ -368,7 +369,7 @@ def _keyframe(act: GroundAction, p: BottleParams, scene: dict):
                 ctx.equal("tool tip on lid", T_tool[:3, 3] - T_world_lid[:3, 3])
                 ctx.equal("tool upright", T_tool[:2, 2])
             else:
-                ctx.pose_equal("hand on cap", ctx.tcp_pose(arm), spatial.compose(T_world_lid, tcp_in_lid(yaw)))
+                ctx.gripper_at("hand on cap", arm, spatial.compose(T_world_lid, tcp_in_lid(yaw)))
         return build
     return None
 

@@ -30,6 +30,7 @@ def test_bottle_scenario_strategy_and_steps(scenario):
     assert (result.strategy, len(result.steps)) == (scenario.expected_strategy, scenario.expected_steps)
     assert (result.strategy, len(result.steps)) == _force_only_first(problem, scenario.forbid)
     assert 0.0 <= result.probability <= 1.0
+    assert result.verification.passed, result.verification.failures
 
 
 @pytest.mark.slow

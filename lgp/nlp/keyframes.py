@@ -111,10 +111,13 @@ class StepContext:
         """From now on ``obj`` moves with ``arm``'s gripper, at its pose relative to it now."""
         T_tcp_obj = spatial.compose(spatial.inverse(self.tcp_pose(arm)), self.object_pose(obj))
         self._nlp.attached[obj] = (arm, T_tcp_obj)
+        self._nlp.object_events.append((self.step, "attach", obj, arm, self.object_pose(obj)))
 
     def detach(self, obj: str) -> None:
         """Leave ``obj`` where it is now (its pose at this step)."""
         pose = self.object_pose(obj)
+        arm = self._nlp.attached.get(obj, (None,))[0]
+        self._nlp.object_events.append((self.step, "detach", obj, arm, pose))
         self._nlp.attached.pop(obj, None)
         self._nlp.poses[obj] = pose
 
@@ -127,6 +130,12 @@ class StepContext:
 
     def at_least(self, name: str, expr, lower=0.0) -> None:
         self._nlp.add(self.step, self.action, name, ca.vec(ca.SX(expr)), lower, ca.inf)
+
+    def gripper_at(self, name: str, arm: str, T_target) -> None:
+        """``arm``'s TCP at ``T_target`` (recorded, so the plan's verification can check the
+        pose with Pinocchio's forward kinematics)."""
+        self._nlp.gripper_targets.append((self.step, arm, name, T_target))
+        self.pose_equal(name, self.tcp_pose(arm), T_target)
 
     def pose_equal(self, name: str, T_actual, T_target) -> None:
         """Position and orientation equal: the approach (z) and closing (y) axes coincide.
@@ -157,6 +166,8 @@ class KeyframeNlp:
     keyframes: list = field(default_factory=list)   # (step, arm, variable name)
     task_frames: dict = field(default_factory=dict)  # step -> T_world_task
     chain_values: dict = field(default_factory=dict)  # step -> symbolic values the chains read
+    gripper_targets: list = field(default_factory=list)  # (step, arm, name, T_world_target)
+    object_events: list = field(default_factory=list)    # (step, "attach"|"detach", obj, arm, T_world_obj)
 
     def variable(self, name: str, size: int, lower, upper, initial) -> ca.SX:
         x = ca.SX.sym(name, size)
@@ -284,6 +295,11 @@ def _add_collisions(nlp: KeyframeNlp, step: int, label: str, acting: tuple[str, 
             z = centers[arm][2, mask.tolist()].T
             nlp.add(step, label, f"{arm} spheres above table", z - (table_top_z + f.sphere_radii[mask]
                                                                   + SPHERE_CLEARANCE_M), 0.0, ca.inf)
+        if arm in centers:
+            for box in nlp.problem.boxes:
+                if box.name != "table":
+                    rows = sphere_box_rows(centers[arm], f.sphere_radii + SPHERE_CLEARANCE_M, box)
+                    nlp.add(step, label, f"{arm} clear of {box.name}", rows, 0.0, ca.inf, lazy=True)
         for other in centers:
             if other == arm or other not in centers:
                 continue
@@ -295,6 +311,19 @@ def _add_collisions(nlp: KeyframeNlp, step: int, label: str, acting: tuple[str, 
                 d2 = ca.sum1((b - ca.repmat(a[:, k], 1, b.shape[1])) ** 2)
                 gaps.append(d2.T - (f.sphere_radii[i] + fo.sphere_radii[ib] + SPHERE_CLEARANCE_M) ** 2)
             nlp.add(step, label, f"{arm} clear of {other}", ca.vertcat(*gaps), 0.0, ca.inf, lazy=True)
+
+
+def sphere_box_rows(centers_world: ca.SX, radii_m: np.ndarray, box) -> ca.SX:
+    """One row per sphere: (squared distance from its centre to the box) − radius² [m²].
+
+    With the centre in box coordinates ``p`` and half sizes ``h``, the distance is
+    ``|max(|p| − h, 0)|``; the squared form is continuously differentiable (>= 0: clear).
+    """
+    R, t = ca.DM(box.T_world_box[:3, :3]), ca.DM(box.T_world_box[:3, 3])
+    local = ca.mtimes(R.T, centers_world - ca.repmat(t, 1, centers_world.shape[1]))
+    half = ca.repmat(ca.DM(box.size_m / 2.0), 1, centers_world.shape[1])
+    outside = ca.fmax(ca.fabs(local) - half, 0.0)
+    return (ca.sum1(outside ** 2) - ca.DM(radii_m).T ** 2).T
 
 
 @dataclass(frozen=True)
@@ -327,13 +356,28 @@ def _rows(constraints):
     return expr, np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
 
 
-def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray) -> np.ndarray:
+SEED_TRIES = 4
+"""Starts of each step's small NLP (the first from the current guess, then perturbed)."""
+
+
+def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, seed: int = 0) -> np.ndarray:
     """Improve ``guess`` step by step: solve each step's eager constraints for that step's own
-    variables (an IK-like small NLP), the other variables entering as fixed parameters."""
+    variables (an IK-like small NLP), the other variables entering as fixed parameters. With
+    ``warm_start`` an arm's configuration starts from its previous keyframe's solution."""
     guess = guess.copy()
+    rng = np.random.default_rng(seed)
     lbx, ubx, _ = nlp.bounds()
     blocks = _blocks(nlp)
+    previous: dict[str, tuple[int, int]] = {}
+    keyframe_blocks = {f"q_{arm}_s{step}": (step, arm) for step, arm, _ in nlp.keyframes}
     for step in sorted({c.step for c in nlp.constraints}):
+        for name, (a, b, _) in blocks.items():
+            if name in keyframe_blocks and keyframe_blocks[name][0] == step:
+                arm = keyframe_blocks[name][1]
+                if warm_start and arm in previous:
+                    pa, pb = previous[arm]
+                    guess[a:b] = guess[pa:pb]
+                previous[arm] = (a, b)
         own = [(a, b, sym) for name, (a, b, sym) in blocks.items() if name.endswith(f"_s{step}")]
         rest = [(a, b, sym) for name, (a, b, sym) in blocks.items() if not name.endswith(f"_s{step}")]
         cons = [c for c in nlp.constraints if c.step == step and not c.lazy]
@@ -346,12 +390,24 @@ def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray) -> np.ndarray:
         g, lo, hi = _rows(cons)
         solver = ca.nlpsol("seed", "ipopt", {"x": xs, "p": ps, "f": ca.sumsqr(xs - guess[idx]), "g": g},
                            IPOPT_OPTIONS)
-        try:
-            out = solver(x0=guess[idx], p=guess[pidx], lbx=lbx[idx], ubx=ubx[idx], lbg=lo, ubg=hi)
-        except RuntimeError as err:  # evaluation errors are logged; the guess stays as it was
-            log.info("seeding step %d failed: %s", step, err)
-            continue
-        guess[idx] = np.array(out["x"]).ravel()
+        g_value = ca.Function("g_step", [xs, ps], [g])
+        best_x, best_violation = guess[idx], np.inf
+        for attempt in range(SEED_TRIES):
+            start = guess[idx] if attempt == 0 else np.clip(
+                guess[idx] + rng.normal(0.0, 0.8, idx.size), lbx[idx], ubx[idx])
+            try:
+                out = solver(x0=start, p=guess[pidx], lbx=lbx[idx], ubx=ubx[idx], lbg=lo, ubg=hi)
+            except RuntimeError as err:  # evaluation errors are logged; the next start is tried
+                log.info("seeding step %d failed: %s", step, err)
+                continue
+            xk = np.array(out["x"]).ravel()
+            values = np.array(g_value(xk, guess[pidx])).ravel()
+            violation = float(np.max(np.maximum(lo - values, values - hi), initial=0.0))
+            if violation < best_violation:
+                best_x, best_violation = xk, violation
+            if violation <= CONSTRAINT_TOLERANCE:
+                break
+        guess[idx] = best_x
     return guess
 
 
@@ -406,7 +462,7 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0) -> KeyframeSolution:
     attempt = 0
     for attempt in range(starts):
         guess = x0 if attempt == 0 else np.clip(x0 + rng.normal(0.0, 0.6, x0.shape), lbx, ubx)
-        guess = seed_by_steps(nlp, guess)
+        guess = seed_by_steps(nlp, guess, warm_start=attempt == 0, seed=seed + attempt)
         if not nlp.violations(guess):  # the step-wise solution already satisfies everything
             best = (True, -float(_cost_function(nlp)(guess)), guess, [])
             break

@@ -1,0 +1,119 @@
+"""Independent verification of a solved plan.
+
+The NLP works with CasADi kinematics and collision spheres; this module re-checks its answer
+with other tools:
+
+* Pinocchio forward kinematics reproduces every recorded gripper target (grasps, contacts)
+  and every object placement (objects carried from pick to place with Pinocchio's poses);
+* every keyframe configuration is within the URDF joint limits;
+* every chain margin, evaluated in numpy at the solution (LP joints included), is >= 0;
+* coal distances between the arms' real collision meshes and the scene's boxes and cylinders
+  (and between the two arms) are >= 0 at every keyframe.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+
+from lgp.verify_collisions import keyframe_clearances, min_clearance
+
+POSITION_TOL_M = 1e-5
+"""Largest gripper or object position error accepted [m]."""
+AXIS_TOL = 1e-5
+"""Largest error of a rotation-matrix entry accepted [-]."""
+MARGIN_TOL = 1e-6
+"""Chain margins down to -MARGIN_TOL count as stable (IPOPT's constraint tolerance)."""
+CLEARANCE_TOL_M = -1e-4
+"""Mesh clearance accepted [m]: the spheres enclose the meshes, so a tiny negative value is
+numerical contact at a designed touch, not penetration."""
+
+
+@dataclass(frozen=True)
+class Verification:
+    """Result of ``verify``: passed iff no failure; ``checks`` counts what was checked."""
+
+    passed: bool
+    failures: tuple[str, ...]
+    checks: dict
+    min_clearance_m: float
+
+
+def _tcp_pinocchio(arm, q) -> np.ndarray:
+    data = arm.model.createData()
+    pin.forwardKinematics(arm.model, data, np.asarray(q, dtype=float))
+    pin.updateFramePlacements(arm.model, data)
+    return data.oMf[arm.model.getFrameId(arm.tcp_frame)].homogeneous
+
+
+def verify(problem, nlp, solution, step_margins: dict, ignore=None) -> Verification:
+    """Check ``solution`` of ``nlp`` (see the module docstring); ``step_margins`` maps a step
+    to its chain margins (label -> numpy margin) at the solution."""
+    arms = {arm.name: arm for arm in problem.arms}
+    failures, checks = [], {"gripper poses": 0, "object placements": 0, "joint limits": 0,
+                            "chain margins": 0, "keyframes (mesh clearance)": 0}
+    x = nlp.x()
+    current = {name: np.asarray(arm.q_home, dtype=float) for name, arm in arms.items()}
+    at_step = {}
+    for step in range(len(nlp.skeleton)):
+        for (s, arm_name), q in solution.configurations.items():
+            if s == step:
+                current[arm_name] = np.asarray(q, dtype=float)
+        at_step[step] = dict(current)
+
+    def numeric(expr):
+        return np.array(ca.Function("v", [x], [expr])(solution.x))
+
+    for step, arm_name, name, T_target in nlp.gripper_targets:
+        T_pin = _tcp_pinocchio(arms[arm_name], at_step[step][arm_name])
+        T_goal = numeric(T_target)
+        checks["gripper poses"] += 1
+        dp = np.abs(T_pin[:3, 3] - T_goal[:3, 3]).max()
+        dr = np.abs(T_pin[:3, 1:3] - T_goal[:3, 1:3]).max()
+        if dp > POSITION_TOL_M or dr > AXIS_TOL:
+            failures.append(f"step {step} {name}: Pinocchio TCP off by {dp:.2e} m, axes by {dr:.2e}")
+
+    held: dict[str, tuple[str, np.ndarray]] = {}
+    poses = {k: np.asarray(v, dtype=float) for k, v in problem.objects.items()}
+    for step, kind, obj, arm_name, T_expr in nlp.object_events:
+        if kind == "attach":
+            T_tcp = _tcp_pinocchio(arms[arm_name], at_step[step][arm_name])
+            held[obj] = (arm_name, np.linalg.inv(T_tcp) @ poses[obj])
+        elif obj in held:
+            arm_name, T_tcp_obj = held.pop(obj)
+            poses[obj] = _tcp_pinocchio(arms[arm_name], at_step[step][arm_name]) @ T_tcp_obj
+            T_nlp = numeric(T_expr)
+            checks["object placements"] += 1
+            err = np.abs(poses[obj] - T_nlp).max()
+            if err > POSITION_TOL_M:
+                failures.append(f"step {step} place {obj}: Pinocchio pose differs by {err:.2e} from the NLP's")
+
+    for (step, arm_name), q in solution.configurations.items():
+        model = arms[arm_name].model
+        checks["joint limits"] += 1
+        if np.any(q < model.lowerPositionLimit - 1e-9) or np.any(q > model.upperPositionLimit + 1e-9):
+            failures.append(f"step {step} {arm_name}: configuration outside the joint limits")
+
+    for step, margins in step_margins.items():
+        for label, margin in margins.items():
+            checks["chain margins"] += 1
+            if float(np.min(margin)) < -MARGIN_TOL:
+                failures.append(f"step {step} {label}: margin {float(np.min(margin)):.3g} < 0")
+
+    smallest = np.inf
+    keyframe_steps = sorted({s for s, _ in solution.configurations})
+    for step in keyframe_steps:
+        clearances = keyframe_clearances(problem.arms, at_step[step], problem.boxes, problem.cylinders,
+                                         ignore=ignore)
+        worst = min_clearance(clearances)
+        checks["keyframes (mesh clearance)"] += 1
+        if worst is None:
+            continue
+        smallest = min(smallest, worst.distance_m)
+        if worst.distance_m < CLEARANCE_TOL_M:
+            failures.append(f"step {step}: {worst.arm} {worst.link} penetrates {worst.obstacle} "
+                            f"by {-worst.distance_m * 1000:.1f} mm")
+    return Verification(not failures, tuple(failures), checks, float(smallest))
