@@ -1,0 +1,70 @@
+"""Forceful chains: wrench propagation with loads against hand statics, one chain object for
+numpy batches and CasADi, and the force pre-check's verdict at the closed-form threshold."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from lgp import spatial
+from lgp.chains import Chain, ChainJoint, Load, constant_pose, gravity_wrench
+from lgp.mechanics import limit_surface
+from lgp.precheck import check_action
+from lgp.problem import ActionSemantics, ContinuousParam
+
+EXACT = 1e-12   # [N], [N·m]
+G = 9.81
+
+
+def _surface_chain(height_m=0.14):
+    """A bottle pushed down and twisted at its lid, held by friction at its base."""
+    def task(v):
+        down = v["f_z"] + v["f_extra"]
+        if spatial.is_symbolic(down):
+            return ca.vertcat(0, 0, -down, 0, 0, v["t_z"])
+        down = np.asarray(down, dtype=float)
+        zero = np.zeros_like(down)
+        return np.stack([zero, zero, -down, zero, zero, np.broadcast_to(v["t_z"], down.shape)], -1)
+
+    base = constant_pose(spatial.translation(np.array([0.0, 0.0, -height_m])))
+    com = constant_pose(spatial.translation(np.array([0.0, 0.0, -height_m / 2])))
+    weight = Load("weight", com, lambda v: -gravity_wrench("mass")(v), from_joint=0)
+    joint = ChainJoint("base", base, lambda v, w: limit_surface.push_margin(w, v["mu"], v["radius"]))
+    return Chain("fixture", lambda v: -task(v), (joint,), loads=(weight,))
+
+
+VALUES = {"f_z": 10.0, "f_extra": 5.0, "t_z": 0.3, "mass": 0.3, "mu": 0.2, "radius": 0.04,
+          "R_task_world": np.eye(3)}
+
+
+def test_joint_wrench_matches_hand_statics():
+    chain = _surface_chain()
+    w = chain.joint_wrenches(VALUES)["base"]
+    # the table pushes up with the push plus the weight and resists the twist
+    assert np.abs(w - [0, 0, 10.0 + 5.0 + 0.3 * G, 0, 0, -0.3]).max() < EXACT
+    m = chain.margins(VALUES)["fixture: base"]
+    N = 15.0 + 0.3 * G
+    assert abs(m - (1 - (0.3 / (0.6 * 0.04 * 0.2 * N)) ** 2)) < EXACT
+
+
+def test_numpy_batch_and_casadi_agree():
+    chain = _surface_chain()
+    rng = np.random.default_rng(0)
+    batch = {**VALUES, "mu": rng.uniform(0.1, 1.0, 50), "f_extra": rng.uniform(0, 40, 50)}
+    batched = chain.margins(batch)["fixture: base"]
+    mu, fe = ca.SX.sym("mu"), ca.SX.sym("fe")
+    sym = chain.margins({**VALUES, "mu": mu, "f_extra": fe})["fixture: base"]
+    f = ca.Function("m", [mu, fe], [sym])
+    for i in range(50):
+        assert abs(float(f(batch["mu"][i], batch["f_extra"][i])) - batched[i]) < 1e-12
+
+
+def test_precheck_flips_at_the_closed_form_extra_force():
+    # the base holds while t_z < 0.6 r mu (m g + f_z + f_extra): solve for the needed f_extra
+    needed = VALUES["t_z"] / (0.6 * 0.04 * 0.2) - 0.3 * G - 10.0          # 49.6 N (DESIGN)
+    for upper, feasible in [(needed * (1 + 1e-3), True), (needed * (1 - 1e-3), False)]:
+        sem = ActionSemantics(params=(ContinuousParam("f_extra", 0.0, upper, 0.0, "N"),),
+                              chains=(_surface_chain(),), physical={**VALUES})
+        check = check_action(0, "twist", sem)
+        assert check.feasible is feasible
+        assert check.limiting_joint == "fixture: base"
+        assert check.best_params["f_extra"] == pytest.approx(upper)
