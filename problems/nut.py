@@ -3,9 +3,10 @@
 Task wrench ``(0, 0, 0, 0, 0, t_z)`` in the nut frame (origin at the nut's centre, z up, x along
 the beam). Twists: FN (the hand grasps the nut top-down and exerts the pure moment t_z), SP (the
 hand holds a spanner fitted on the nut and pushes its handle sideways with F = t_z / L_spanner).
-Fixtures: RF (a second arm grasps one end of the beam), WF (a weight block placed on the beam
-presses it onto the table; the beam–table patch is a four-corner friction cone). Picking a
-weight is forceful too: the grasp must hold the block's weight, so heavy blocks are brittle.
+Fixtures: RF (a second arm grasps the beam top-down, between the bolt and the spanner's grasp),
+WF (a weight block placed on the beam presses it onto the table; the beam–table patch is a
+four-corner friction cone). Picking a weight is forceful too: the grasp must hold the block's
+weight, so heavy blocks are brittle.
 
 Frames (all z up unless stated): beam frame at the centre of the beam's bottom face, x along
 the beam; nut frame at the nut's centre, ``beam_height + nut_height/2`` above it. The spanner
@@ -55,19 +56,22 @@ class NutParams:
     finger_pad_radius_m: float = 0.0085  # authors' code
     grip_force_n: float = 50.0       # robot hand: authors' code
     wrist_limit_nm: float = 12.0     # Panda joint 7 effort limit: URDF (DESIGN)
-    spanner_length_m: float = 0.2    # nut axis to grasp point: chosen, a typical 24 mm spanner
+    spanner_length_m: float = 0.25   # nut axis to grasp point: chosen, a long 24 mm spanner (the push
+    # F = t_z / L loads both arms' joints 5 and 6 at 15 N·m; the beam's half length is the limit)
     spanner_mass_kg: float = 0.15    # chosen: a forged steel spanner of that size
     spanner_width_m: float = 0.03    # handle width: chosen, fits between the fingers
     spanner_thickness_m: float = 0.008  # chosen
     weight_footprint_m: float = 0.06  # block length along the beam (and width): chosen, graspable
     weight_density_kgm3: float = 7850.0  # steel: chosen; block height = m / (ρ · footprint²)
     bolt_clearance_m: float = 0.03   # closest weight edge to the bolt axis: chosen, clears nut and fingers
-    fixture_grasp_inset_m: float = 0.02  # RF grasp point inside the beam's end: chosen, finger pad depth
+    fixture_grasp_x_m: float = 0.125  # RF grasp along the beam from the bolt: chosen, halfway to the
+    # spanner's grasp (halves the wrist load at SP), 0.125 m clear of either hand
 
 
 POSITIVE = {"beam_length_m", "beam_width_m", "beam_height_m", "nut_radius_m", "nut_height_m",
             "finger_pad_radius_m", "wrist_limit_nm", "spanner_length_m", "spanner_width_m",
-            "spanner_thickness_m", "weight_footprint_m", "weight_density_kgm3", "nut_torque_nm"}
+            "spanner_thickness_m", "weight_footprint_m", "weight_density_kgm3", "nut_torque_nm",
+            "fixture_grasp_x_m"}
 """Fields that must be > 0; every other numeric field must be >= 0."""
 TWISTS = {"finger_twist_nut": "FN", "spanner_twist": "SP"}
 TAG_ORDER = ("FN", "SP", "RF", "WF")
@@ -107,9 +111,9 @@ def _validate(p: NutParams) -> None:
     if p.spanner_length_m > p.beam_length_m / 2:
         raise ProblemError(f"nut.spanner_length_m must be <= beam_length_m/2 = {p.beam_length_m / 2} "
                            f"(the handle lies above the beam), got {p.spanner_length_m}")
-    if p.fixture_grasp_inset_m > p.beam_length_m / 2 - p.bolt_clearance_m:
-        raise ProblemError("nut.fixture_grasp_inset_m must be <= beam_length_m/2 - bolt_clearance_m, "
-                           f"got {p.fixture_grasp_inset_m}")
+    if p.fixture_grasp_x_m > p.beam_length_m / 2 - p.finger_pad_radius_m:
+        raise ProblemError("nut.fixture_grasp_x_m must be <= beam_length_m/2 - finger_pad_radius_m "
+                           f"(the fingers on the beam), got {p.fixture_grasp_x_m}")
 
 
 def weight_position_bounds(p: NutParams) -> tuple[float, float]:
@@ -194,20 +198,56 @@ def tcp_in_nut(kind: str, p: NutParams):
 
 
 def fixture_tcp_in_nut(p: NutParams) -> np.ndarray:
-    """T_nut_tcp of the fixture arm (RF) grasping the beam's -x end.
+    """T_nut_tcp of the fixture arm (RF): a top-down grasp across the beam, on its +x half.
 
-    The hand approaches horizontally along the beam's long axis (TCP z = beam +x), at the beam's
-    mid-height, ``fixture_grasp_inset_m`` inside the end, closing across the beam's width (TCP y
-    = beam y). Why: the nut's twist is a moment about the vertical, which here is perpendicular
-    to the TCP approach axis, so it loads neither the wrist (joint 7 turns about TCP z) nor the
-    grasp's friction (a moment perpendicular to the closing axis is resisted by the jaws'
-    geometry); the spanner's lateral push F (along beam y) lies along the closing axis and
-    reaches the wrist only through the small lever ``nut height above the grasp`` (F·0.03 m).
-    A top-down grasp would instead turn the full t_z into wrist torque (15 > 12 N·m).
+    The hand grasps the beam's sides at mid-height, ``fixture_grasp_x_m`` along the beam from
+    the bolt, closing across the beam's width (TCP y = -beam y, TCP z down). Why there: the
+    fixture must supply the reaction of the nut wrench. For FN that is the pure moment t_z,
+    which a top-down grasp turns into wrist torque (joint 7 turns about TCP z): t_z < τ7 at
+    the torques FN can twist anyway. For SP the nut also receives the push F = t_z / L along
+    beam y; about a grasp at x its moment is t_z (1 - x / L), so halfway between the bolt and
+    the spanner's grasp (the default x = L/2) the wrist carries t_z / 2 (7.5 N·m at 15 N·m),
+    and the push itself lies along the closing axis (resisted by the jaws' geometry). A
+    horizontal grasp at the beam's end would carry t_z (1 + x_end / L) ≈ 2.2 t_z about the
+    vertical through the 12 N·m joints 5 and 6, and at the beam's mid-height its hand would
+    sink into the table. The spanner handle passes between the open fingers above the beam.
     """
-    x = -p.beam_length_m / 2 + p.fixture_grasp_inset_m
     z = -(p.beam_height_m / 2 + p.nut_height_m / 2)
-    return spatial.pose_from_rotation_translation(spatial.rotation_y(np.pi / 2), np.array([x, 0.0, z]))
+    return spatial.compose(spatial.translation(np.array([p.fixture_grasp_x_m, 0.0, z])),
+                           common.top_grasp(0.0, 0.0))
+
+
+SPANNER_HEAD_M = 0.03
+"""Length of the spanner's open-jaw head beyond the nut axis [m] (chosen)."""
+SPANNER_TAIL_M = 0.03
+"""Length of the handle beyond the grasp point [m] (chosen: the finger pads fit on it)."""
+
+
+SPANNER_RACK_HEIGHT_M = 0.03
+"""Height of the rack under the spanner's head half [m] (chosen): the spanner rests on it with
+its handle overhanging, so the fingers closing on the handle clear the table."""
+WEIGHT_GRASP_MIN_HEIGHT_M = 0.02
+"""Lowest TCP height above a block's base for a top-down grasp [m] (chosen: fingertips clear
+of the table); lower blocks are grasped at their top face."""
+
+
+def weight_grasp_offset_m(height_m: float) -> float:
+    """Height of a weight's top-down grasp (TCP) above the block's centre [m]: the centre,
+    raised to ``WEIGHT_GRASP_MIN_HEIGHT_M`` above the base for low blocks (at most the top).
+    The lifting chain's wrench is a pure vertical force, so the offset changes no margin."""
+    return min(max(height_m / 2, WEIGHT_GRASP_MIN_HEIGHT_M), height_m) - height_m / 2
+
+
+def spanner_total_m(p: NutParams) -> float:
+    """Overall length of the spanner [m]: head, handle to the grasp point, and tail."""
+    return SPANNER_HEAD_M + p.spanner_length_m + SPANNER_TAIL_M
+
+
+def T_spanner_head(p: NutParams) -> np.ndarray:
+    """Pose of the spanner's head frame (on the nut axis, at mid-thickness; x along the handle)
+    in the spanner's frame (the centre of its bounding box, x along the handle, z up). When
+    the spanner is on the nut this frame coincides with the nut frame."""
+    return spatial.translation(np.array([-spanner_total_m(p) / 2 + SPANNER_HEAD_M, 0.0, 0.0]))
 
 
 def patch_in_nut(p: NutParams) -> np.ndarray:
@@ -282,7 +322,8 @@ def weight_pick_chain(arm: str, weight: str, p: NutParams, effort: np.ndarray, m
     ``-m g`` (upwards), tangential to the pads: stable iff ``m g < 2 μ N`` (≈ 5.1 kg at 50 N,
     μ 0.5).
     """
-    tcp = lambda v: common.top_grasp(0.0, v["grasp_yaw"])  # noqa: E731
+    offset = weight_grasp_offset_m(weight_height_m(p, mass_kg))
+    tcp = lambda v: common.top_grasp(offset, v["grasp_yaw"])  # noqa: E731
     joints = (common.grasp_joint(f"grasp {arm} on {weight}", tcp, "finger_mu", "pad_radius", "grip"),
               _robot_joint(arm, effort))
     return Chain(f"lift {weight}", lambda v: -gravity_wrench("weight_mass")(v), joints)
@@ -416,22 +457,25 @@ def _xy(field: str, value) -> np.ndarray:
 
 
 def _scene(cell, p: NutParams, beam_xy_m, spanner_xy_m, weights_xy_m) -> dict:
-    """Beam along world y at the workspace centre (its -x end towards robot0); spanner and
-    weights in rows beside it. Checks every footprint is on the table and clear of the others."""
+    """Beam along world y at the workspace centre, its +x end towards arm0 (which holds the
+    spanner in the first SP skeletons, its handle along the beam's +x); spanner parallel to it
+    and weights in a column beside it. With both arms on the beam's axis, each arm's wrist
+    stays on its own side of the grasps. Checks every footprint is on the table and clear of
+    the others."""
     center = cell.workspace.T_world_box[:2, 3]
-    beam_yaw = np.pi / 2
+    beam_yaw = -np.pi / 2
     beam_xy = center if beam_xy_m is None else _xy("beam_xy_m", beam_xy_m)
-    spanner_xy = center + np.array([0.12, 0.0]) if spanner_xy_m is None else _xy("spanner_xy_m", spanner_xy_m)
+    spanner_xy = center + np.array([0.15, 0.15]) if spanner_xy_m is None else _xy("spanner_xy_m", spanner_xy_m)
     n = len(p.weights_kg)
     if weights_xy_m is None:
         pitch = p.weight_footprint_m + 0.03
-        weights_xy = [center + np.array([-0.12, -0.5 * pitch * (n - 1) + pitch * k]) for k in range(n)]
+        weights_xy = [center + np.array([-0.15, -0.5 * pitch * (n - 1) + pitch * k]) for k in range(n)]
     else:
         if not isinstance(weights_xy_m, tuple | list) or len(weights_xy_m) != n:
             raise ProblemError(f"weights_xy_m must give one (x, y) per weight ({n}), got {weights_xy_m!r}")
         weights_xy = [_xy(f"weights_xy_m[{k}]", xy) for k, xy in enumerate(weights_xy_m)]
     half_w = p.weight_footprint_m / 2
-    spanner_total = p.spanner_length_m + 0.03  # handle plus the open-jaw head beyond the nut axis
+    spanner_total = spanner_total_m(p)
     footprints = {
         "beam": _rect_corners(beam_xy, beam_yaw, (p.beam_length_m / 2, p.beam_width_m / 2)),
         "spanner": _rect_corners(spanner_xy, beam_yaw, (spanner_total / 2, p.spanner_width_m / 2)),
@@ -465,25 +509,30 @@ def _scene(cell, p: NutParams, beam_xy_m, spanner_xy_m, weights_xy_m) -> dict:
     beam_box = Box("beam", spatial.compose(T_world_beam, spatial.translation(
         np.array([0.0, 0.0, p.beam_height_m / 2]))),
         np.array([p.beam_length_m, p.beam_width_m, p.beam_height_m]))
+    T_world_spanner = spatial.pose_from_rotation_translation(
+        R_beam, np.array([spanner_xy[0], spanner_xy[1], top + SPANNER_RACK_HEIGHT_M + p.spanner_thickness_m / 2]))
+    rack_length = spanner_total / 2
+    rack = Box("spanner_rack", spatial.compose(T_world_spanner, spatial.translation(np.array(
+        [-(spanner_total - rack_length) / 2, 0.0, -(p.spanner_thickness_m + SPANNER_RACK_HEIGHT_M) / 2]))),
+        np.array([rack_length, p.spanner_width_m, SPANNER_RACK_HEIGHT_M]))
     objects = {
         "beam": T_world_beam,
         "nut": spatial.compose(T_world_beam, T_beam_nut(p)),
-        "spanner": spatial.pose_from_rotation_translation(
-            R_beam, np.array([spanner_xy[0], spanner_xy[1], top + p.spanner_thickness_m / 2])),
+        "spanner": T_world_spanner,
     }
     sizes = {"spanner": np.array([spanner_total, p.spanner_width_m, p.spanner_thickness_m])}
     for k, xy in enumerate(weights_xy):
         h = weight_height_m(p, p.weights_kg[k])
         objects[weight_name(k)] = spatial.translation(np.array([xy[0], xy[1], top + h / 2]))
         sizes[weight_name(k)] = np.array([p.weight_footprint_m, p.weight_footprint_m, h])
-    boxes = (table,) + tuple(cell.vise.bodies) + (beam_box,)
+    boxes = (table,) + tuple(cell.vise.bodies) + (beam_box, rack)
     return {"boxes": boxes, "table": table, "beam": beam_box, "objects": objects, "sizes": sizes,
             "vise": cell.vise}
 
 
 @dataclass(frozen=True, eq=False)
 class _Semantics:
-    """Maps each ground action to its continuous choices and chains (keyframes: not yet)."""
+    """Maps each ground action to its continuous choices, chains and keyframe constraints."""
 
     params: NutParams
     effort: dict
@@ -495,6 +544,7 @@ class _Semantics:
     def __call__(self, act: GroundAction, state: State) -> ActionSemantics:
         p = self.params
         yaw = ContinuousParam("grasp_yaw", -np.pi, np.pi, 0.0, "rad", affects_force=False)
+        keyframe = _keyframe(act, p, self.scene)
         if act.name in TWISTS:
             arm, _, fixture = act.args
             is_weight = fixture.startswith("weight")
@@ -506,17 +556,143 @@ class _Semantics:
                 lo, hi = weight_position_bounds(p)
                 params += (ContinuousParam("weight_position_m", lo, hi, 0.5 * (lo + hi), "m"),)
             return ActionSemantics(params=params, chains=chains, physical=physical,
-                                   kinds=PERTURBATION_KINDS, arms=(arm,))
+                                   kinds=PERTURBATION_KINDS, arms=(arm,), keyframe=keyframe)
         if act.name == "pick" and act.args[1].startswith("weight"):
             arm, weight = act.args[0], act.args[1]
             physical = physical_values(p, self._mass(weight))
             return ActionSemantics(params=(yaw,),
                                    chains=(weight_pick_chain(arm, weight, p, self.effort[arm],
                                                              self._mass(weight)),),
-                                   physical=physical, kinds=PERTURBATION_KINDS, arms=(arm,))
+                                   physical=physical, kinds=PERTURBATION_KINDS, arms=(arm,),
+                                   keyframe=keyframe)
         if act.name in ("pick", "robot_fixture"):
-            return ActionSemantics(params=(yaw,) if act.name == "pick" else (),
-                                   physical=physical_values(p), arms=(act.args[0],))
+            # the spanner is grasped at its handle only (closing across it): no yaw choice
+            return ActionSemantics(physical=physical_values(p), arms=(act.args[0],), keyframe=keyframe)
         if act.name in ("place", "weight_fixture"):
-            return ActionSemantics(physical=physical_values(p), arms=(act.args[0],))
+            return ActionSemantics(physical=physical_values(p), arms=(act.args[0],), keyframe=keyframe)
         return ActionSemantics(physical=physical_values(p))
+
+
+# ----------------------------------------------------------------------------- keyframes
+def _axis_grasp(ctx, name: str, T_actual, T_target, either_closing_sign: bool = False) -> None:
+    """Gripper pose equals a grasp pose: position, approach axis (z) and closing axis (y) line.
+
+    Like ``StepContext.pose_equal``; with ``either_closing_sign`` the closing axis may point
+    either way along the target's (a parallel-jaw grasp of a symmetric handle is the same
+    grasp turned by pi about the approach axis), so the arm picks the wrist turn it reaches.
+    """
+    if not either_closing_sign:
+        ctx.pose_equal(name, T_actual, T_target)
+        return
+    import casadi as ca
+
+    ctx.equal(f"{name} position", T_actual[:3, 3] - T_target[:3, 3])
+    x_t, y_t, z_t = T_target[:3, 0], T_target[:3, 1], T_target[:3, 2]
+    y, z = T_actual[:3, 1], T_actual[:3, 2]
+    ctx.equal(f"{name} orientation", ca.vertcat(ca.dot(z, x_t), ca.dot(z, y_t), ca.dot(y, x_t)))
+    ctx.at_least(f"{name} orientation branch", ca.dot(z, z_t), 0.0)
+
+
+def _rest_on(ctx, obj: str, z_m: float, region: Box, margin_m: float) -> None:
+    """``obj`` upright (its z up) with its frame at height ``z_m`` [m] inside ``region``'s xy."""
+    T = ctx.object_pose(obj)
+    ctx.equal(f"{obj} upright", T[:2, 2])
+    ctx.at_least(f"{obj} upright branch", T[2, 2], 0.5)
+    ctx.equal(f"{obj} on {region.name}", T[2, 3], z_m)
+    center, half = region.T_world_box[:2, 3], region.size_m[:2] / 2 - margin_m
+    for i, axis in enumerate("xy"):
+        ctx.at_least(f"{obj} inside {region.name} ({axis} low)", T[i, 3], center[i] - half[i])
+        ctx.at_least(f"{obj} inside {region.name} ({axis} high)", -T[i, 3], -(center[i] + half[i]))
+
+
+def _weight_in_beam(ctx, weight: str, T_world_beam: np.ndarray):
+    """T_beam_weight of ``weight`` at this step (symbolic)."""
+    return spatial.compose(spatial.inverse(T_world_beam), ctx.object_pose(weight))
+
+
+def _keyframe(act: GroundAction, p: NutParams, scene: dict):
+    """The kinematic constraints of ``act`` as a keyframe builder (None for moves).
+
+    Grasp frames are the chains' own: ``tcp_in_nut`` (FN on the nut, SP on the spanner handle,
+    the spanner's head frame coinciding with the nut frame), ``fixture_tcp_in_nut`` (RF) and a
+    top-down grasp at a weight block's centre (its pick chain's task frame). The weight's
+    position along the beam is a force choice of the later twist (fixed by the pre-check), so
+    ``weight_fixture`` only puts the block on the beam's top, centred across it, aligned and
+    within ``weight_position_bounds``; the twist then requires its x along the beam to equal
+    the chosen ``weight_position_m``.
+    """
+    T_world_beam = np.asarray(scene["objects"]["beam"], dtype=float)
+    T_world_nut = np.asarray(scene["objects"]["nut"], dtype=float)
+    beam_top = float(T_world_beam[2, 3]) + p.beam_height_m
+    T_spanner_grasp = spatial.compose(T_spanner_head(p), tcp_in_nut("spanner_twist", p)({}))
+    arm = act.args[0] if act.args else None
+    obj = act.args[1] if len(act.args) > 1 else None
+
+    if act.name == "pick":
+        if obj == "spanner":
+            def build(ctx):
+                target = spatial.compose(ctx.object_pose("spanner"), T_spanner_grasp)
+                _axis_grasp(ctx, "grasp spanner handle", ctx.tcp_pose(arm), target, either_closing_sign=True)
+                ctx.attach("spanner", arm)
+            return build
+
+        def build(ctx):
+            import casadi as ca
+
+            T_weight = ctx.object_pose(obj)
+            ctx.set_task_frame(T_weight)
+            yaw = ctx.param("grasp_yaw")
+            # parallel jaws on two opposite faces of the square block: yaw a multiple of pi/2
+            ctx.equal(f"grasp {obj} on its faces", ca.sin(2 * yaw))
+            offset = weight_grasp_offset_m(float(scene["sizes"][obj][2]))
+            ctx.pose_equal(f"grasp {obj}", ctx.tcp_pose(arm),
+                           spatial.compose(T_weight, common.top_grasp(offset, yaw)))
+            ctx.attach(obj, arm)
+        return build
+    if act.name == "place":
+        def build(ctx):
+            if obj == "spanner":  # back onto its rack, where it came from
+                ctx.pose_equal("spanner on its rack", ctx.object_pose("spanner"),
+                               np.asarray(scene["objects"]["spanner"], dtype=float))
+            else:
+                table_top = scene["table"].T_world_box[2, 3] + scene["table"].size_m[2] / 2
+                _rest_on(ctx, obj, table_top + scene["sizes"][obj][2] / 2, scene["table"], p.weight_footprint_m)
+            ctx.detach(obj)
+        return build
+    if act.name == "weight_fixture":
+        lo, hi = weight_position_bounds(p)
+        height = float(scene["sizes"][obj][2])
+
+        def build(ctx):
+            T = _weight_in_beam(ctx, obj, T_world_beam)
+            ctx.equal(f"{obj} upright on beam", T[:2, 2])
+            ctx.at_least(f"{obj} upright branch", T[2, 2], 0.5)
+            ctx.equal(f"{obj} square to the beam", T[1, 0])
+            ctx.equal(f"{obj} on the beam top", ctx.object_pose(obj)[2, 3], beam_top + height / 2)
+            ctx.equal(f"{obj} centred across the beam", T[1, 3])
+            ctx.at_least(f"{obj} clear of the bolt", -T[0, 3], -hi)
+            ctx.at_least(f"{obj} on the beam's end", T[0, 3], lo)
+            ctx.detach(obj)
+        return build
+    if act.name == "robot_fixture":
+        T_target = spatial.compose(T_world_nut, fixture_tcp_in_nut(p))
+
+        def build(ctx):
+            _axis_grasp(ctx, "grasp beam handle", ctx.tcp_pose(arm), T_target, either_closing_sign=True)
+        return build
+    if act.name in TWISTS:
+        fixture = act.args[2]
+
+        def build(ctx):
+            ctx.set_task_frame(T_world_nut)
+            if act.name == "finger_twist_nut":
+                target = spatial.compose(T_world_nut, tcp_in_nut(act.name, p)({"grasp_yaw": ctx.param("grasp_yaw")}))
+                ctx.pose_equal("fingers on nut", ctx.tcp_pose(arm), target)
+            else:
+                head = spatial.compose(ctx.object_pose("spanner"), T_spanner_head(p))
+                ctx.pose_equal("spanner head on nut", head, T_world_nut)
+            if fixture.startswith("weight"):
+                T = _weight_in_beam(ctx, fixture, T_world_beam)
+                ctx.equal(f"{fixture} at the chosen position", T[0, 3] - ctx.param("weight_position_m"))
+        return build
+    return None
