@@ -11,6 +11,7 @@ import json
 import logging
 import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -82,27 +83,41 @@ def _to_json(result: PlanResult) -> dict:
         "probability": result.probability, "times_s": result.times_s,
         "steps": [{"action": s.action, "params": {k: clean(np.asarray(v)) for k, v in s.params.items()},
                    "configurations_rad": {a: clean(q) for a, q in s.configurations.items()},
-                   "margins": s.margins, "probability": s.probability, "cost": clean(s.cost)}
+                   "object_poses": {k: clean(T) for k, T in s.object_poses.items()},
+                   "margins": s.margins, "wrenches_n_nm": {k: clean(w) for k, w in s.wrenches.items()},
+                   "probability": s.probability, "cost": clean(s.cost)}
                   for s in result.steps],
         "skeletons": [{"strategy": r.strategy, "actions": list(r.actions), "outcome": r.outcome,
                        "reason": r.reason, "cost": clean(r.cost), "time_s": r.time_s} for r in result.records],
     }
 
 
+def _json_default(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"cannot write {type(value).__name__} to JSON")
+
+
 def _write(out: Path, problem, result: PlanResult) -> None:
     from robots.draw import draw_keyframes
 
     out.mkdir(parents=True, exist_ok=True)
-    (out / "plan.json").write_text(json.dumps(_to_json(result), indent=2))
+    (out / "plan.json").write_text(json.dumps(_to_json(result), indent=2, default=_json_default))
     current = {arm.name: arm.q_home for arm in problem.arms}
-    keyframes, titles = [], []
+    keyframes, titles, objects = [], [], []
     for step in result.steps:
         if step.configurations:
             current = {**current, **step.configurations}
             keyframes.append(dict(current))
             titles.append(f"{step.index + 1}. {step.action}")
+            objects.append([replace(c, T_world_cylinder=T @ c.T_world_cylinder)
+                            for obj, T in step.object_poses.items()
+                            for c in problem.object_shapes.get(obj, ())])
     if keyframes:
-        draw_keyframes(problem.arms, keyframes, problem.boxes, problem.cylinders, out / "keyframes.png", titles)
+        draw_keyframes(problem.arms, keyframes, problem.boxes, problem.cylinders, out / "keyframes.png", titles,
+                       panel_objects=objects)
 
 
 def main(argv=None) -> int:

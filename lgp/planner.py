@@ -70,6 +70,10 @@ class Step:
     params: dict          # name -> value (SI units: N, rad, m)
     configurations: dict  # arm -> q [rad] at this step's keyframe
     margins: dict         # chain joint label -> nominal margin (forceful steps)
+    wrenches: dict = field(default_factory=dict)
+    """Chain joint label -> the wrench it transmits, in its own frame [N, N·m] (forceful steps)."""
+    object_poses: dict = field(default_factory=dict)
+    """Movable object -> T_world_object (4x4) [m] after this step."""
     probability: float | None = None
     cost: float | None = None
 
@@ -246,7 +250,7 @@ def _score(problem, skeleton, nlp, solution, choices, config):
         params = {k[: -len(f"_s{step}")]: v for k, v in solution.params.items() if k.endswith(f"_s{step}")}
         params.update(choices.get(step, {}))
         configs = {arm: q for (s, arm), q in solution.configurations.items() if s == step}
-        margins, probability, cost = {}, None, None
+        margins, wrenches, probability, cost = {}, {}, None, None
         if sem.forceful:
             symbolic = nlp.chain_values.get(step, {})
             keys = [k for k, v in symbolic.items() if isinstance(v, ca.SX | ca.MX)]
@@ -257,9 +261,14 @@ def _score(problem, skeleton, nlp, solution, choices, config):
             values = {k: (np.array(v) if isinstance(v, ca.DM) else v) for k, v in values.items()}
             for chain in sem.chains:
                 margins.update({k: float(np.min(v)) for k, v in chain.margins(values).items()})
+                wrenches.update({f"{chain.name}: {k}": np.asarray(w, dtype=float).ravel()
+                                 for k, w in chain.joint_wrenches(values).items()})
             estimate = _monte_carlo(sem, values, config, with_kinematics=True)
             probability, cost = estimate.probability, estimate.cost
             total_cost += cost
             total_probability *= probability
-        steps.append(Step(step, act.label, params, configs, margins, probability, cost))
+        poses = {obj: np.array(ca.Function("pose", [x], [T])(solution.x))
+                 for obj, T in nlp.step_object_poses.get(step, {}).items()}
+        steps.append(Step(step, act.label, params, configs, margins, wrenches=wrenches, object_poses=poses,
+                          probability=probability, cost=cost))
     return tuple(steps), total_cost, total_probability

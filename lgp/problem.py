@@ -73,7 +73,8 @@ Semantics = Callable[[GroundAction, State], ActionSemantics]
 class Problem:
     """A planning problem: scene, robots, symbolic domain, and the semantics of its actions.
 
-    ``objects`` maps each movable object to its initial pose T_world_object (4x4) [m].
+    ``objects`` maps each movable object to its initial pose T_world_object (4x4) [m];
+    ``object_shapes`` gives their shapes in that frame, for drawing.
     ``tag_order`` orders strategy tags in labels ("GT" before "SF(M)").
     """
 
@@ -88,6 +89,8 @@ class Problem:
     semantics: Semantics
     tag_order: tuple[str, ...] = ()
     description: str = ""
+    object_shapes: Mapping[str, tuple[Cylinder, ...]] = field(default_factory=dict)
+    """Cylinders in each movable object's own frame (for pictures of keyframes)."""
 
     def arm(self, name: str) -> ArmModel:
         for arm in self.arms:

@@ -247,7 +247,17 @@ def problem(*, arms: int = 1, mat: bool = True, bottle_on: str = "table", name: 
         name=name, arms=cell.arms, boxes=scene["boxes"], cylinders=scene["cylinders"],
         objects=scene["objects"], initial=frozenset(initial), goal=frozenset({fact("cap_removed")}),
         actions=tuple(_actions(arm_names, surfaces)), semantics=semantics, tag_order=TAG_ORDER,
-        description=f"bottle on {bottle_on}, table mu {params.table_mu}, {arms} arm(s), mat={mat}")
+        description=f"bottle on {bottle_on}, table mu {params.table_mu}, {arms} arm(s), mat={mat}",
+        object_shapes=_object_shapes(params))
+
+
+def _object_shapes(p: BottleParams) -> dict:
+    """Bottle (body and cap) and pusher tool as cylinders in their own frames (origin at the base)."""
+    def upright(name, radius, z0, height):
+        return Cylinder(name, spatial.translation(np.array([0.0, 0.0, z0 + height / 2])), radius, height)
+    return {"bottle": (upright("bottle body", p.bottle_radius_m, 0.0, p.bottle_height_m),
+                       upright("cap", p.cap_radius_m, p.bottle_height_m, p.cap_height_m)),
+            "tool": (upright("tool", 0.012, 0.0, p.tool_length_m),)}
 
 
 def _scene(cell, p: BottleParams, mat: bool, bottle_on: str, bottle_xy_m) -> dict:
@@ -373,8 +383,3 @@ def _keyframe(act: GroundAction, p: BottleParams, scene: dict):
         return build
     return None
 
-
-def scene_cylinders(problem_: Problem) -> tuple[Cylinder, ...]:
-    """The bottle as a cylinder at its initial pose (for drawing)."""
-    T = problem_.objects["bottle"]
-    return (Cylinder("bottle", spatial.compose(T, spatial.translation(np.array([0, 0, 0.07]))), 0.04, 0.14),)

@@ -25,6 +25,7 @@ from lgp.types import ArmModel, Box, Cylinder
 _ARM_COLORS = ("#4c72b0", "#dd8452", "#55a868", "#c44e52")
 _BOX_COLOR = "#8c8c8c"
 _CYLINDER_COLOR = "#8172b3"
+_OBJECT_COLOR = "#dd8452"
 _CYLINDER_SIDES = 24
 
 
@@ -76,10 +77,12 @@ def cylinder_triangles(cylinder: Cylinder) -> np.ndarray:
     return np.asarray(mesh.vertices)[np.asarray(mesh.faces)]
 
 
-def _draw_panel(ax, arms, meshes, configurations, boxes, cylinders, title):
+def _draw_panel(ax, arms, meshes, configurations, boxes, cylinders, title, objects=()):
+    """Draw one keyframe; the view is fitted to the arms and ``objects`` (movable cylinders)
+    when any are given, else to everything drawn."""
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    everything = []
+    everything, focus = [], []
     for color_index, arm in enumerate(arms):
         if arm.name not in configurations:
             continue
@@ -87,6 +90,11 @@ def _draw_panel(ax, arms, meshes, configurations, boxes, cylinders, title):
         color = _ARM_COLORS[color_index % len(_ARM_COLORS)]
         ax.add_collection3d(Poly3DCollection(triangles, facecolor=color, edgecolor="none", alpha=0.9))
         everything.append(triangles.reshape(-1, 3))
+        focus.append(triangles.reshape(-1, 3))
+    for cylinder in objects:
+        triangles = cylinder_triangles(cylinder)
+        ax.add_collection3d(Poly3DCollection(triangles, facecolor=_OBJECT_COLOR, edgecolor="none", alpha=0.95))
+        focus.append(triangles.reshape(-1, 3))
     for box in boxes:
         triangles = box_triangles(box)
         ax.add_collection3d(Poly3DCollection(triangles, facecolor=_BOX_COLOR, edgecolor="#404040",
@@ -97,6 +105,8 @@ def _draw_panel(ax, arms, meshes, configurations, boxes, cylinders, title):
         ax.add_collection3d(
             Poly3DCollection(triangles, facecolor=_CYLINDER_COLOR, edgecolor="none", alpha=0.9))
         everything.append(triangles.reshape(-1, 3))
+    if objects and focus:
+        everything = focus
     if everything:
         points = np.concatenate(everything)
         lo, hi = points.min(axis=0), points.max(axis=0)
@@ -119,11 +129,13 @@ def draw_keyframes(
     cylinders: Iterable[Cylinder],
     path_png: str | Path,
     titles: Sequence[str] = (),
+    panel_objects: Sequence[Sequence[Cylinder]] = (),
 ) -> Path:
     """One 3-D panel per keyframe (``{arm name: q}``), side by side, written to ``path_png``.
 
     ``arms`` is a ``Cell`` (anything with ``.arms``), one ``ArmModel`` or a sequence of them;
-    arms missing from a keyframe are not drawn in that panel. Returns the written path.
+    arms missing from a keyframe are not drawn in that panel. ``panel_objects[i]`` are the
+    movable objects (world-placed cylinders) of panel i. Returns the written path.
     """
     import matplotlib
 
@@ -141,6 +153,7 @@ def draw_keyframes(
             raise ProblemError(
                 f"keyframes[{index}] names unknown arms {sorted(unknown)} (arms: {sorted(names)})")
     titles = list(titles) + [""] * (len(keyframes) - len(titles))
+    panel_objects = list(panel_objects) + [()] * (len(keyframes) - len(panel_objects))
     boxes, cylinders = tuple(boxes), tuple(cylinders)
     meshes = {arm.name: _local_meshes(arm) for arm in arm_models}
 
@@ -148,7 +161,8 @@ def draw_keyframes(
     try:
         for index, keyframe in enumerate(keyframes):
             ax = figure.add_subplot(1, len(keyframes), index + 1, projection="3d")
-            _draw_panel(ax, arm_models, meshes, keyframe, boxes, cylinders, titles[index])
+            _draw_panel(ax, arm_models, meshes, keyframe, boxes, cylinders, titles[index],
+                        panel_objects[index])
         figure.tight_layout()
         path = Path(path_png)
         path.parent.mkdir(parents=True, exist_ok=True)

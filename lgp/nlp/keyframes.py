@@ -168,6 +168,7 @@ class KeyframeNlp:
     chain_values: dict = field(default_factory=dict)  # step -> symbolic values the chains read
     gripper_targets: list = field(default_factory=list)  # (step, arm, name, T_world_target)
     object_events: list = field(default_factory=list)    # (step, "attach"|"detach", obj, arm, T_world_obj)
+    step_object_poses: dict = field(default_factory=dict)  # step -> {obj: T_world_obj after the step}
 
     def variable(self, name: str, size: int, lower, upper, initial) -> ca.SX:
         x = ca.SX.sym(name, size)
@@ -257,6 +258,7 @@ def build(problem: Problem, skeleton: Skeleton, functions: dict, force_choices: 
             _add_chain_constraints(nlp, ctx, sem, params)
         if sem.arms:
             _add_collisions(nlp, step, act.label, sem.arms)
+        nlp.step_object_poses[step] = {obj: nlp.object_pose(obj) for obj in nlp.poses}
     return nlp
 
 
@@ -300,6 +302,9 @@ def _add_collisions(nlp: KeyframeNlp, step: int, label: str, acting: tuple[str, 
                 if box.name != "table":
                     rows = sphere_box_rows(centers[arm], f.sphere_radii + SPHERE_CLEARANCE_M, box)
                     nlp.add(step, label, f"{arm} clear of {box.name}", rows, 0.0, ca.inf, lazy=True)
+            for cylinder in nlp.problem.cylinders:
+                rows = sphere_cylinder_rows(centers[arm], f.sphere_radii + SPHERE_CLEARANCE_M, cylinder)
+                nlp.add(step, label, f"{arm} clear of {cylinder.name}", rows, 0.0, ca.inf, lazy=True)
         for other in centers:
             if other == arm or other not in centers:
                 continue
@@ -324,6 +329,21 @@ def sphere_box_rows(centers_world: ca.SX, radii_m: np.ndarray, box) -> ca.SX:
     half = ca.repmat(ca.DM(box.size_m / 2.0), 1, centers_world.shape[1])
     outside = ca.fmax(ca.fabs(local) - half, 0.0)
     return (ca.sum1(outside ** 2) - ca.DM(radii_m).T ** 2).T
+
+
+def sphere_cylinder_rows(centers_world: ca.SX, radii_m: np.ndarray, cylinder) -> ca.SX:
+    """One row per sphere: (squared distance from its centre to the cylinder) − radius² [m²].
+
+    In cylinder coordinates (axis z, centred), with radial distance ρ from the axis, the
+    distance is ``|(max(ρ − R, 0), max(|z| − H/2, 0))|``.
+    """
+    T = cylinder.T_world_cylinder
+    R, t = ca.DM(T[:3, :3]), ca.DM(T[:3, 3])
+    local = ca.mtimes(R.T, centers_world - ca.repmat(t, 1, centers_world.shape[1]))
+    rho = ca.sqrt(local[0, :] ** 2 + local[1, :] ** 2 + 1e-12)
+    radial = ca.fmax(rho - cylinder.radius_m, 0.0)
+    axial = ca.fmax(ca.fabs(local[2, :]) - cylinder.height_m / 2.0, 0.0)
+    return (radial ** 2 + axial ** 2 - ca.DM(radii_m).T ** 2).T
 
 
 @dataclass(frozen=True)
