@@ -38,9 +38,9 @@ def test_finger_twist_with_robot_fixture_at_3_nm():
     for chain in sem.chains:
         margins.update(chain.margins(dict(sem.physical, grasp_yaw=0.3), with_kinematics=False))
     assert margins["twist arm1: wrist joint arm1"] == pytest.approx(0.75)
-    # the fixture arm's horizontal grasp along the beam: the twist loads neither its wrist nor
-    # its grasp friction
-    assert margins["fixture arm0: wrist joint arm0"] == pytest.approx(1.0)
+    # the fixture arm grasps the beam top-down: its wrist resists the whole twist, its grasp
+    # friction none of it (the moment is about an axis across the closing direction)
+    assert margins["fixture arm0: wrist joint arm0"] == pytest.approx(1 - 3.0 / 12.0)
     assert margins["fixture arm0: grasp arm0 on beam"] == pytest.approx(1.0)
 
 
@@ -52,10 +52,17 @@ def test_spanner_moves_the_load_off_the_wrist_at_15_nm():
         margins.update(chain.margins(dict(sem.physical), with_kinematics=False))
     p = nut.NutParams()
     assert margins["twist arm0: wrist joint arm0"] == pytest.approx(1.0)
-    push = 15.0 / p.spanner_length_m
-    lever = p.beam_height_m / 2 + p.nut_height_m / 2
-    assert margins["fixture arm1: wrist joint arm1"] == pytest.approx(1 - push * lever / 12.0)
-    assert margins["twist arm0: grasp arm0 on spanner"] > 0.5
+    # the push F = t_z / L at the handle: the beam grasp at x_f toward the handle resists the
+    # moment t_z - x_f F = t_z (1 - x_f / L) about the vertical, through its wrist
+    moment = 15.0 * (1 - p.fixture_grasp_x_m / p.spanner_length_m)
+    assert margins["fixture arm1: wrist joint arm1"] == pytest.approx(1 - moment / 12.0)
+    # the push runs along the closing axis (resisted by the jaws), so friction only carries the
+    # spanner's own weight and its moment: the grasp holds
+    assert margins["twist arm0: grasp arm0 on spanner"] > 0.0
+    wrench = next(c for c in sem.chains if c.name == "twist arm0").joint_wrenches(
+        dict(sem.physical), with_kinematics=False)["grasp arm0 on spanner"]
+    assert abs(wrench[2]) == pytest.approx(15.0 / p.spanner_length_m)
+    assert np.hypot(wrench[0], wrench[1]) <= p.spanner_mass_kg * G + 1e-9
 
 
 def moment_capacity(p: nut.NutParams, mass_kg, x_m, mu=None):
