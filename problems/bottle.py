@@ -316,18 +316,6 @@ class _Semantics:
 
 
 # ----------------------------------------------------------------------------- keyframes
-def _upright_on(ctx, obj: str, region: Box, base_z: float, margin_m: float) -> None:
-    """Keep ``obj`` upright with its base on ``region``'s top, inset by ``margin_m`` [m]."""
-    T = ctx.object_pose(obj)
-    ctx.equal(f"{obj} upright", T[:2, 2])
-    ctx.at_least(f"{obj} upright branch", T[2, 2], 0.5)
-    ctx.equal(f"{obj} on {region.name}", T[2, 3], base_z)
-    center, half = region.T_world_box[:2, 3], region.size_m[:2] / 2 - margin_m
-    for i, axis in enumerate("xy"):
-        ctx.at_least(f"{obj} inside {region.name} ({axis} low)", T[i, 3], center[i] - half[i])
-        ctx.at_least(f"{obj} inside {region.name} ({axis} high)", -T[i, 3], -(center[i] + half[i]))
-
-
 def _keyframe(act: GroundAction, p: BottleParams, scene: dict):
     """The kinematic constraints of ``act`` as a keyframe builder (None for moves)."""
     lid = spatial.translation(np.array([0.0, 0.0, p.bottle_height_m + p.cap_height_m]))
@@ -364,7 +352,7 @@ def _keyframe(act: GroundAction, p: BottleParams, scene: dict):
             else:
                 region = scene["mat"] if surface == "mat" else scene["table"]
                 base_z = region.T_world_box[2, 3] + region.size_m[2] / 2
-                _upright_on(ctx, obj, region, base_z, p.bottle_radius_m)
+                common.rest_upright_on(ctx, obj, region, base_z, p.bottle_radius_m)
             ctx.detach(obj)
         return build
     if act.name in TWISTS:

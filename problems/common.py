@@ -85,3 +85,16 @@ def robot_joint(arm: str, effort_limits_nm: np.ndarray, include_gravity: bool = 
         return torque.torque_margin(tau, effort_limits_nm)
     return ChainJoint(f"joint torques {arm}", lambda values: values[f"T_task_tcp:{arm}"], margin,
                       needs_kinematics=True)
+
+
+def rest_upright_on(ctx, obj: str, region, z_m: float, margin_m: float) -> None:
+    """Keyframe terms: ``obj`` upright (its z up), its frame at height ``z_m`` [m], and inside
+    ``region``'s xy extent inset by ``margin_m`` [m]."""
+    T = ctx.object_pose(obj)
+    ctx.equal(f"{obj} upright", T[:2, 2])
+    ctx.at_least(f"{obj} upright branch", T[2, 2], 0.5)
+    ctx.equal(f"{obj} on {region.name}", T[2, 3], z_m)
+    center, half = region.T_world_box[:2, 3], region.size_m[:2] / 2 - margin_m
+    for i, axis in enumerate("xy"):
+        ctx.at_least(f"{obj} inside {region.name} ({axis} low)", T[i, 3], center[i] - half[i])
+        ctx.at_least(f"{obj} inside {region.name} ({axis} high)", -T[i, 3], -(center[i] + half[i]))

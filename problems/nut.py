@@ -593,18 +593,6 @@ def _axis_grasp(ctx, name: str, T_actual, T_target, either_closing_sign: bool = 
     ctx.at_least(f"{name} orientation branch", ca.dot(z, z_t), 0.0)
 
 
-def _rest_on(ctx, obj: str, z_m: float, region: Box, margin_m: float) -> None:
-    """``obj`` upright (its z up) with its frame at height ``z_m`` [m] inside ``region``'s xy."""
-    T = ctx.object_pose(obj)
-    ctx.equal(f"{obj} upright", T[:2, 2])
-    ctx.at_least(f"{obj} upright branch", T[2, 2], 0.5)
-    ctx.equal(f"{obj} on {region.name}", T[2, 3], z_m)
-    center, half = region.T_world_box[:2, 3], region.size_m[:2] / 2 - margin_m
-    for i, axis in enumerate("xy"):
-        ctx.at_least(f"{obj} inside {region.name} ({axis} low)", T[i, 3], center[i] - half[i])
-        ctx.at_least(f"{obj} inside {region.name} ({axis} high)", -T[i, 3], -(center[i] + half[i]))
-
-
 def _weight_in_beam(ctx, weight: str, T_world_beam: np.ndarray):
     """T_beam_weight of ``weight`` at this step (symbolic)."""
     return spatial.compose(spatial.inverse(T_world_beam), ctx.object_pose(weight))
@@ -645,8 +633,7 @@ def _keyframe(act: GroundAction, p: NutParams, scene: dict):
             # parallel jaws on two opposite faces of the square block: yaw a multiple of pi/2
             ctx.equal(f"grasp {obj} on its faces", ca.sin(2 * yaw))
             offset = weight_grasp_offset_m(float(scene["sizes"][obj][2]))
-            ctx.pose_equal(f"grasp {obj}", ctx.tcp_pose(arm),
-                           spatial.compose(T_weight, common.top_grasp(offset, yaw)))
+            ctx.gripper_at(f"grasp {obj}", arm, spatial.compose(T_weight, common.top_grasp(offset, yaw)))
             ctx.attach(obj, arm)
         return build
     if act.name == "place":
@@ -656,7 +643,8 @@ def _keyframe(act: GroundAction, p: NutParams, scene: dict):
                                np.asarray(scene["objects"]["spanner"], dtype=float))
             else:
                 table_top = scene["table"].T_world_box[2, 3] + scene["table"].size_m[2] / 2
-                _rest_on(ctx, obj, table_top + scene["sizes"][obj][2] / 2, scene["table"], p.weight_footprint_m)
+                common.rest_upright_on(ctx, obj, scene["table"], table_top + scene["sizes"][obj][2] / 2,
+                                       p.weight_footprint_m)
             ctx.detach(obj)
         return build
     if act.name == "weight_fixture":
@@ -687,7 +675,7 @@ def _keyframe(act: GroundAction, p: NutParams, scene: dict):
             ctx.set_task_frame(T_world_nut)
             if act.name == "finger_twist_nut":
                 target = spatial.compose(T_world_nut, tcp_in_nut(act.name, p)({"grasp_yaw": ctx.param("grasp_yaw")}))
-                ctx.pose_equal("fingers on nut", ctx.tcp_pose(arm), target)
+                ctx.gripper_at("fingers on nut", arm, target)
             else:
                 head = spatial.compose(ctx.object_pose("spanner"), T_spanner_head(p))
                 ctx.pose_equal("spanner head on nut", head, T_world_nut)
