@@ -128,21 +128,23 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
     times["setup"] = time.perf_counter() - t_start
     records: list[SkeletonRecord] = []
     best: tuple | None = None
-    solved_strategies: set[str] = set()
-    nlp_failures: dict[str, int] = {}
+    solved_signatures: set = set()
+    nlp_failures: dict = {}
+    arm_names = frozenset(arm.name for arm in problem.arms)
     for skeleton in enumerate_skeletons(problem.initial, problem.goal, problem.actions,
                                         config.max_length, config.forbid, config.allow):
         if time.perf_counter() - t_start > config.time_budget_s:
             records.append(SkeletonRecord("-", (), "skipped", "time budget exhausted"))
             break
         strategy = skeleton.strategy(problem.tag_order)
+        signature = _signature(skeleton, arm_names) if config.mode == "best" else strategy
         if best is not None and config.mode == "first":
             break
         if best is not None and len(skeleton) > len(best[1]) and best[2] == 0.0:
             break  # nothing longer can beat a zero-cost plan
-        if strategy in solved_strategies:
+        if signature in solved_signatures:
             continue
-        if nlp_failures.get(strategy, 0) >= config.nlp_tries_per_strategy:
+        if nlp_failures.get(signature, 0) >= config.nlp_tries_per_strategy:
             records.append(SkeletonRecord(strategy, skeleton.names, "skipped",
                                           f"{config.nlp_tries_per_strategy} skeletons of this strategy "
                                           "already failed the NLP (PlannerConfig.nlp_tries_per_strategy)"))
@@ -163,7 +165,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         solution = keyframes.solve(nlp, starts=config.nlp_starts, seed=config.seed)
         times["nlp"] += time.perf_counter() - t_nlp
         if not solution.success:
-            nlp_failures[strategy] = nlp_failures.get(strategy, 0) + 1
+            nlp_failures[signature] = nlp_failures.get(signature, 0) + 1
             worst = "; ".join(f"{label} (violated by {v:.2e})" for label, v in solution.violations[:3])
             records.append(SkeletonRecord(strategy, skeleton.names, "nlp_infeasible", worst,
                                           time_s=time.perf_counter() - t_sk))
@@ -171,7 +173,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         t_rob = time.perf_counter()
         steps, cost, probability = _score(problem, skeleton, nlp, solution, choices, config)
         times["robustness"] += time.perf_counter() - t_rob
-        solved_strategies.add(strategy)
+        solved_signatures.add(signature)
         records.append(SkeletonRecord(strategy, skeleton.names, "solved",
                                       f"cost {cost:.3f}, Pr {probability:.2f}", cost, probability,
                                       time.perf_counter() - t_sk))
@@ -190,6 +192,13 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         log.warning("plan %s failed verification: %s", strategy, "; ".join(verification.failures))
     return PlanResult(True, strategy, steps, cost, probability, tuple(records), times,
                       verification=verification)
+
+
+def _signature(skeleton: Skeleton, arm_names: frozenset) -> tuple:
+    """What distinguishes plans in mode "best": the non-move actions with their object
+    arguments, ignoring which arm does what (so the weight chosen counts, the arm does not)."""
+    return tuple((a.name, tuple(x for x in a.args if x not in arm_names))
+                 for a in skeleton.actions if a.name not in ("move", "move_holding"))
 
 
 def _force_choices(problem: Problem, skeleton: Skeleton, config: PlannerConfig):

@@ -37,3 +37,20 @@ def test_same_seed_same_plan():
         assert sa.action == sb.action
         for arm, q in sa.configurations.items():
             np.testing.assert_array_equal(q, sb.configurations[arm])
+
+
+@pytest.mark.slow
+def test_nut_one_arm_picks_a_middle_weight():
+    from problems import nut
+
+    problem = nut.problem(arms=1)
+    result = solve(problem, ROBUST)
+    assert result.found and result.strategy == "FN+WF"
+    chosen = next(a for a in (s.action for s in result.steps) if a.startswith("weight_fixture"))
+    masses = sorted(nut.NutParams().weights_kg)
+    weight = chosen.split(", ")[1]
+    mass = nut.NutParams().weights_kg[int(weight.removeprefix("weight"))]
+    assert masses[0] < mass < masses[-1]
+    # heavier is harder to hold and lighter fixtures worse: both neighbours were solved and cost more
+    solved = [r for r in result.records if r.outcome == "solved"]
+    assert len(solved) >= 3 and all(r.cost >= result.cost for r in solved)
