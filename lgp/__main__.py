@@ -1,4 +1,6 @@
-"""Command line: ``python -m lgp solve bottle|nut|FILE.toml [options]``.
+"""Command line: ``python -m lgp solve bottle|nut|FILE.toml [options]``, ``python -m lgp batch
+EXPERIMENT.toml [--workers N] [--scheduler ADDRESS]``, ``python -m lgp sweep robustness`` and
+``python -m lgp plot``.
 
 Prints a readable summary (strategy, steps, cost, Pr, times, why other strategies failed) and,
 with ``--out DIR``, writes the plan as JSON and a PNG of its keyframes.
@@ -120,6 +122,81 @@ def _write(out: Path, problem, result: PlanResult) -> None:
                        panel_objects=objects)
 
 
+# ----------------------------------------------------------------------------- batch, sweep, plot
+def _batch(args) -> int:
+    from lgp.batch import dask_executor, run_batch
+    from problems import experiments
+
+    experiment = experiments.load_experiment(args.experiment)
+    out = args.out or experiment.out
+    specs = experiments.run_specs(experiment)
+    executor = dask_executor(args.scheduler) if args.scheduler else None
+    where = f"Dask scheduler {args.scheduler}" if args.scheduler else f"{args.workers} local worker(s)"
+    print(f"{experiment.source}: {len(specs)} runs ({len(experiment.scenarios)} scenarios x "
+          f"{len(experiment.configs)} configs x {len(experiment.seeds)} seeds x {experiment.repeats} repeats) "
+          f"-> {out}, on {where}", flush=True)
+
+    def progress(p):
+        print(experiments.progress_line(p), flush=True)
+
+    summary = run_batch(specs, experiments.run_one, out, key_columns=experiments.KEY_COLUMNS,
+                        columns=experiments.RESULT_COLUMNS, workers=args.workers, executor=executor,
+                        timeout_s=experiment.timeout_s, retry_errors=args.retry_errors, progress=progress)
+    mismatched = sum(1 for r in summary.rows if not r["error"] and r["matches"] != "true")
+    print(f"{summary.ran} run(s) written to {summary.path} ({summary.skipped} already there, "
+          f"{summary.failed} error(s), {mismatched} not the expected strategy)")
+    return 0 if summary.failed == 0 else 1
+
+
+def _sweep(args) -> int:
+    from lgp.robustness import PerturbationSizes
+    from problems import experiments
+
+    sizes = PerturbationSizes(samples=args.samples, seed=args.seed)
+    rows = experiments.robustness_sweep(sizes)
+    experiments.write_table(args.out, rows, experiments.SWEEP_COLUMNS)
+    infinite = sum(1 for r in rows if math.isinf(r["cost"]))
+    print(f"wrote {len(rows)} rows ({infinite} with Pr = 0) to {args.out} "
+          f"({sizes.samples} samples, seed {sizes.seed}; joint torques excluded)")
+    return 0
+
+
+def _plot(args) -> int:
+    from lgp import plots
+
+    wrote = []
+    for path, name, fn in ((args.runs, "table1_times.png", plots.plot_planning_times),
+                           (args.robustness, "robustness.png", plots.plot_robustness)):
+        if path.exists():
+            wrote.append(fn(path, args.out / name))
+        else:
+            print(f"skipping {name}: {path} does not exist", file=sys.stderr)
+    for path in wrote:
+        print(f"wrote {path}")
+    return 0 if wrote else 1
+
+
+def _add_experiment_commands(sub) -> None:
+    p = sub.add_parser("batch", help="run an experiment grid (resumable; one CSV row per run)")
+    p.add_argument("experiment", type=Path, help="experiment .toml (e.g. results/experiments/table1.toml)")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes (default 1: in-process)")
+    p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786); needs dask.distributed")
+    p.add_argument("--out", type=Path, help="run table (default: the experiment's out)")
+    p.add_argument("--retry-errors", action="store_true", help="rerun keys whose row holds an error")
+    p.set_defaults(run=_batch)
+    p = sub.add_parser("sweep", help="robustness sweep (paper Fig. 5 as a table)")
+    p.add_argument("what", choices=("robustness",))
+    p.add_argument("--out", type=Path, default=Path("results/robustness.csv"))
+    p.add_argument("--samples", type=int, default=100, help="Monte-Carlo samples per point")
+    p.add_argument("--seed", type=int, default=0, help="Monte-Carlo seed")
+    p.set_defaults(run=_sweep)
+    p = sub.add_parser("plot", help="figures from the result tables (never runs the planner)")
+    p.add_argument("--runs", type=Path, default=Path("results/table1_runs.csv"))
+    p.add_argument("--robustness", type=Path, default=Path("results/robustness.csv"))
+    p.add_argument("--out", type=Path, default=Path("results/figures"))
+    p.set_defaults(run=_plot)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m lgp", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -138,8 +215,15 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, help="directory for plan.json and keyframes.png")
     p.add_argument("-v", "--verbose", action="store_true")
+    _add_experiment_commands(sub)
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING)
+    logging.basicConfig(level=logging.INFO if getattr(args, "verbose", False) else logging.WARNING)
+    if args.command != "solve":
+        try:
+            return args.run(args)
+        except LgpError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
     try:
         problem, forbid = _problem(args)
         forbid = forbid | {s.strip() for s in args.forbid.split(",") if s.strip()}

@@ -1,0 +1,299 @@
+"""A resumable, keyed experiment runner (domain-free).
+
+Every run is a :class:`RunSpec`: a key (one string per key column, e.g. scenario, config,
+seed, repeat) and a payload the worker understands. :func:`run_batch` skips keys already in
+the output CSV, runs the rest (in-process, on a local process pool, or on any
+``concurrent.futures.Executor`` such as a Dask cluster's), and appends one row per finished
+run, flushed to disk at once, so an interrupted batch resumes where it stopped. A worker that
+raises or overruns its time limit yields a row with the error text, never a crash.
+
+The worker is a picklable module-level callable ``worker(payload) -> dict`` whose keys are
+(a subset of) the result columns. The runner adds two columns of its own: ``wall_s`` (wall
+time of the worker call [s]) and ``error`` ("" on success).
+
+Example
+-------
+>>> specs = [RunSpec(("a", "0"), payload=1), RunSpec(("b", "0"), payload=2)]
+>>> summary = run_batch(specs, square, "runs.csv", key_columns=("name", "seed"),
+...                     columns=("value",))                      # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import csv
+import logging
+import math
+import multiprocessing
+import os
+import signal
+import threading
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from lgp.errors import ConfigError, LgpError
+
+log = logging.getLogger(__name__)
+
+RUNNER_COLUMNS = ("wall_s", "error")
+"""Columns every batch table ends with: wall time of the run [s] and the error text."""
+
+
+class RunTimeout(LgpError):
+    """A run exceeded its time limit (raised inside the worker process)."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a batch: its key (one string per key column) and the worker's payload."""
+
+    key: tuple[str, ...]
+    payload: Any = None
+    label: str = ""
+    """Human-readable name for progress lines (default: the key joined by spaces)."""
+
+    def __post_init__(self):
+        object.__setattr__(self, "key", tuple(str(k) for k in self.key))
+
+    @property
+    def name(self) -> str:
+        return self.label or " ".join(self.key)
+
+
+@dataclass(frozen=True)
+class Progress:
+    """What a progress callback receives after each finished run."""
+
+    done: int
+    """Runs finished so far in this invocation (1-based)."""
+    total: int
+    """Runs to do in this invocation (excludes keys skipped as already done)."""
+    spec: RunSpec
+    row: Mapping[str, str]
+    """The row as written to the CSV (all values strings)."""
+
+
+@dataclass(frozen=True)
+class BatchSummary:
+    """Outcome of :func:`run_batch`."""
+
+    path: Path
+    requested: int
+    skipped: int
+    ran: int
+    failed: int
+    rows: tuple[Mapping[str, str], ...] = field(default_factory=tuple)
+    """The rows written by this invocation, in finishing order."""
+
+
+# ----------------------------------------------------------------------------- CSV table
+def format_value(value) -> str:
+    """A CSV cell: floats with repr precision (inf/nan spelled so), bools as true/false."""
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return repr(value)
+    return str(value)
+
+
+def read_table(path: str | Path, key_columns: Sequence[str] | None = None) -> list[dict[str, str]]:
+    """Rows of a batch CSV (values are strings); incomplete rows (a torn last line) are dropped.
+
+    With ``key_columns``, only the last row of each key is kept (a retried run replaces an
+    earlier error row), in the order the keys first appeared.
+    """
+    path = Path(path)
+    if not path.exists() or path.stat().st_size == 0:
+        return []
+    with open(path, newline="", encoding="utf-8") as fh:
+        reader = csv.DictReader(fh)
+        header = reader.fieldnames or []
+        rows = [row for row in reader if None not in row and None not in row.values()]
+    if key_columns is None:
+        return rows
+    missing = [c for c in key_columns if c not in header]
+    if missing:
+        raise ConfigError(f"{path}: key column(s) {missing} missing from the header {header}")
+    latest: dict[tuple[str, ...], dict[str, str]] = {}
+    for row in rows:
+        key = tuple(row[c] for c in key_columns)
+        latest.pop(key, None)
+        latest[key] = row
+    return list(latest.values())
+
+
+def _repair_tail(path: Path) -> None:
+    """Drop a torn last line (no trailing newline: the process died mid-write)."""
+    with open(path, "rb+") as fh:
+        data = fh.read()
+        if not data or data.endswith(b"\n"):
+            return
+        cut = data.rfind(b"\n") + 1
+        log.warning("%s: dropping an incomplete last line (%d bytes)", path, len(data) - cut)
+        fh.truncate(cut)
+
+
+def _open_table(path: Path, header: list[str]):
+    """Open ``path`` for appending rows under ``header`` (written if the file is new)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.exists() and path.stat().st_size > 0:
+        _repair_tail(path)
+        with open(path, newline="", encoding="utf-8") as fh:
+            existing = next(csv.reader(fh), [])
+        if existing != header:
+            raise ConfigError(f"{path}: existing header {existing} differs from this batch's columns {header}; "
+                              "write to a new file (or delete the old one) to change the columns")
+        fh = open(path, "a", newline="", encoding="utf-8")
+        return fh, csv.DictWriter(fh, fieldnames=header)
+    fh = open(path, "w", newline="", encoding="utf-8")
+    writer = csv.DictWriter(fh, fieldnames=header)
+    writer.writeheader()
+    fh.flush()
+    return fh, writer
+
+
+# ----------------------------------------------------------------------------- running one run
+def _on_alarm(signum, frame):
+    raise RunTimeout("time limit reached")
+
+
+def call_with_limit(worker: Callable[[Any], Mapping], payload, timeout_s: float | None) -> tuple[dict, float, str]:
+    """Run ``worker(payload)``; returns (result, wall time [s], error text).
+
+    Never raises for a failing worker: the exception becomes the error text. With
+    ``timeout_s``, the run is interrupted (SIGALRM) when it runs in a process's main thread,
+    and otherwise (threads, e.g. Dask workers) flagged as timed out after it returns.
+    """
+    use_alarm = (timeout_s is not None and hasattr(signal, "setitimer")
+                 and threading.current_thread() is threading.main_thread())
+    previous = signal.signal(signal.SIGALRM, _on_alarm) if use_alarm else None
+    if use_alarm:
+        signal.setitimer(signal.ITIMER_REAL, timeout_s)
+    t0 = time.perf_counter()
+    try:
+        result = dict(worker(payload) or {})
+        error = ""
+    except RunTimeout:
+        result, error = {}, f"timeout: stopped after {timeout_s:g} s"
+    except Exception as exc:  # noqa: BLE001 - every failure becomes a row
+        result, error = {}, f"{type(exc).__name__}: {exc}".replace("\n", " ")
+    finally:
+        if use_alarm:
+            signal.setitimer(signal.ITIMER_REAL, 0.0)
+            signal.signal(signal.SIGALRM, previous)
+    wall = time.perf_counter() - t0
+    if not error and timeout_s is not None and wall > timeout_s:
+        error = f"timeout: took {wall:.3g} s > {timeout_s:g} s"
+    return result, wall, error
+
+
+def _run_spec(worker, payload, timeout_s):
+    """Module-level so it pickles for process pools."""
+    return call_with_limit(worker, payload, timeout_s)
+
+
+# ----------------------------------------------------------------------------- executors
+def local_executor(workers: int) -> cf.Executor:
+    """A process pool of ``workers`` processes (spawned: safe with CasADi/IPOPT threads)."""
+    if not (isinstance(workers, int) and workers >= 1):
+        raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
+    return cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+
+
+def dask_executor(scheduler: str) -> cf.Executor:
+    """A ``concurrent.futures`` executor on the Dask cluster at ``scheduler`` (e.g. tcp://host:8786).
+
+    The workers must be able to import the worker function (install this project on them).
+    """
+    try:
+        from distributed import Client
+    except ImportError as exc:
+        raise ConfigError("--scheduler needs dask.distributed, which is not installed: "
+                          "pip install 'dask[distributed]' (on this machine and on every worker), "
+                          "or run locally with --workers N") from exc
+    return Client(scheduler).get_executor(pure=False)
+
+
+# ----------------------------------------------------------------------------- the runner
+def run_batch(specs: Iterable[RunSpec], worker: Callable[[Any], Mapping], path: str | Path, *,
+              key_columns: Sequence[str], columns: Sequence[str], workers: int = 1,
+              executor: cf.Executor | None = None, timeout_s: float | None = None,
+              retry_errors: bool = False,
+              progress: Callable[[Progress], None] | None = None) -> BatchSummary:
+    """Run every spec whose key is not yet in ``path`` and append its row as soon as it finishes.
+
+    ``key_columns`` name the key's fields, ``columns`` the worker's result fields; the table's
+    header is ``key_columns + columns + ("wall_s", "error")``. ``workers == 1`` runs in this
+    process (no pickling); more uses a local process pool; ``executor`` (e.g.
+    :func:`dask_executor`) overrides both and is not shut down here. ``retry_errors`` reruns keys
+    whose row has an error (the new row is appended; :func:`read_table` keeps the last).
+    ``timeout_s`` [s] limits each run. ``progress`` is called after each row is written.
+    """
+    path = Path(path)
+    key_columns, columns = tuple(key_columns), tuple(columns)
+    header = list(key_columns) + list(columns) + list(RUNNER_COLUMNS)
+    if len(set(header)) != len(header):
+        raise ConfigError(f"duplicate column names in {header}")
+    if timeout_s is not None and not (timeout_s > 0):
+        raise ConfigError(f"timeout_s must be > 0 s, got {timeout_s!r}")
+    specs = list(specs)
+    seen: set[tuple[str, ...]] = set()
+    for spec in specs:
+        if len(spec.key) != len(key_columns):
+            raise ConfigError(f"run key {spec.key} does not match the key columns {key_columns}")
+        if spec.key in seen:
+            raise ConfigError(f"run key {spec.key} appears twice in the batch")
+        seen.add(spec.key)
+    done = {tuple(row[c] for c in key_columns): row for row in read_table(path, key_columns)}
+    todo = [s for s in specs if s.key not in done or (retry_errors and done[s.key].get("error"))]
+    fh, writer = _open_table(path, header)
+    written: list[dict[str, str]] = []
+    failed = 0
+
+    def record(spec: RunSpec, result: Mapping, wall: float, error: str) -> None:
+        nonlocal failed
+        unknown = set(result) - set(columns)
+        if unknown:
+            log.warning("run %s: ignoring result fields not in the columns: %s", spec.name, sorted(unknown))
+        row = dict(zip(key_columns, spec.key, strict=True))
+        row.update({c: format_value(result.get(c)) for c in columns})
+        row.update(wall_s=format_value(round(wall, 4)), error=error)
+        writer.writerow(row)
+        fh.flush()
+        os.fsync(fh.fileno())
+        written.append(row)
+        failed += bool(error)
+        if progress is not None:
+            progress(Progress(len(written), len(todo), spec, row))
+
+    try:
+        if executor is None and workers == 1:
+            for spec in todo:
+                record(spec, *call_with_limit(worker, spec.payload, timeout_s))
+        else:
+            own = executor is None
+            pool = local_executor(workers) if own else executor
+            try:
+                futures = {pool.submit(_run_spec, worker, spec.payload, timeout_s): spec for spec in todo}
+                for future in cf.as_completed(futures):
+                    spec = futures[future]
+                    try:
+                        result, wall, error = future.result()
+                    except Exception as exc:  # noqa: BLE001 - a dead worker process, unpicklable result
+                        result, wall, error = {}, math.nan, f"{type(exc).__name__}: {exc}".replace("\n", " ")
+                    record(spec, result, wall, error)
+            finally:
+                if own:
+                    pool.shutdown(wait=True, cancel_futures=True)
+    finally:
+        fh.close()
+    return BatchSummary(path, len(specs), len(specs) - len(todo), len(written), failed, tuple(written))
