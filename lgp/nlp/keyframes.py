@@ -69,18 +69,20 @@ class ArmFunctions:
         self.jacobian_local = self.kin.jacobian_function(arm.tcp_frame, "local")
         self.gravity = self.kin.gravity_function()
         joints = self.kin.joint_pose_exprs()
-        centers, radii, on_table, between_arms = [], [], [], []
+        centers, radii, on_table, between_arms, link_names = [], [], [], [], []
         for link in arm.spheres:
             for c, r in zip(link.centers_m, link.radii_m, strict=True):
                 centers.append(spatial.transform_point(joints[link.joint_id], ca.DM(c)))
                 radii.append(float(r))
                 on_table.append(link.joint_id >= 2 and "finger" not in link.link_name)
                 between_arms.append("finger" not in link.link_name and "hand" not in link.link_name)
+                link_names.append(link.link_name)
         self.sphere_centers = ca.Function("spheres", [self.kin.q], [ca.horzcat(*centers)]) if centers \
             else None
         self.sphere_radii = np.array(radii)
         self.sphere_table_mask = np.array(on_table, dtype=bool)
         self.sphere_arm_mask = np.array(between_arms, dtype=bool)
+        self.sphere_obstacle_mask = np.array(["finger" not in n for n in link_names], dtype=bool)
         """Spheres checked against the other arm: not the hand and fingers, which meet the
         other arm's at shared objects by design (held bottle, cap)."""
         self.lower = np.asarray(arm.model.lowerPositionLimit, dtype=float)
@@ -169,6 +171,7 @@ class KeyframeNlp:
     gripper_targets: list = field(default_factory=list)  # (step, arm, name, T_world_target)
     object_events: list = field(default_factory=list)    # (step, "attach"|"detach", obj, arm, T_world_obj)
     step_object_poses: dict = field(default_factory=dict)  # step -> {obj: T_world_obj after the step}
+    seed_solvers: dict = field(default_factory=dict, repr=False)  # step -> cached seeding solver
 
     def variable(self, name: str, size: int, lower, upper, initial) -> ca.SX:
         x = ca.SX.sym(name, size)
@@ -298,12 +301,17 @@ def _add_collisions(nlp: KeyframeNlp, step: int, label: str, acting: tuple[str, 
             nlp.add(step, label, f"{arm} spheres above table", z - (table_top_z + f.sphere_radii[mask]
                                                                   + SPHERE_CLEARANCE_M), 0.0, ca.inf)
         if arm in centers:
+            # fingers close on objects by design (also on fixed ones, like a beam held still):
+            # only the rest of the arm is kept off the scene's boxes and cylinders here; the
+            # plan's verification checks the real finger meshes
+            mask = np.flatnonzero(f.sphere_obstacle_mask).tolist()
+            arm_centers, arm_radii = centers[arm][:, mask], f.sphere_radii[mask] + SPHERE_CLEARANCE_M
             for box in nlp.problem.boxes:
                 if box.name != "table":
-                    rows = sphere_box_rows(centers[arm], f.sphere_radii + SPHERE_CLEARANCE_M, box)
+                    rows = sphere_box_rows(arm_centers, arm_radii, box)
                     nlp.add(step, label, f"{arm} clear of {box.name}", rows, 0.0, ca.inf, lazy=True)
             for cylinder in nlp.problem.cylinders:
-                rows = sphere_cylinder_rows(centers[arm], f.sphere_radii + SPHERE_CLEARANCE_M, cylinder)
+                rows = sphere_cylinder_rows(arm_centers, arm_radii, cylinder)
                 nlp.add(step, label, f"{arm} clear of {cylinder.name}", rows, 0.0, ca.inf, lazy=True)
         for other in centers:
             if other == arm or other not in centers:
@@ -380,6 +388,25 @@ SEED_TRIES = 4
 """Starts of each step's small NLP (the first from the current guess, then perturbed)."""
 
 
+def _seed_solver(nlp: KeyframeNlp, blocks: dict, step: int):
+    """IPOPT for one step's own variables, built once per NLP: parameters are the other
+    variables and the reference the step stays close to; None if the step has nothing to do."""
+    own = [(a, b, sym) for name, (a, b, sym) in blocks.items() if name.endswith(f"_s{step}")]
+    rest = [(a, b, sym) for name, (a, b, sym) in blocks.items() if not name.endswith(f"_s{step}")]
+    cons = [c for c in nlp.constraints if c.step == step and not c.lazy]
+    if not own or not cons:
+        return None
+    idx = np.concatenate([np.arange(a, b) for a, b, _ in own])
+    pidx = np.concatenate([np.arange(a, b) for a, b, _ in rest]) if rest else np.zeros(0, int)
+    xs = ca.vertcat(*[sym for *_, sym in own])
+    reference = ca.SX.sym("reference", xs.numel())
+    ps = ca.vertcat(*[sym for *_, sym in rest], reference)
+    g, lo, hi = _rows(cons)
+    solver = ca.nlpsol(f"seed_s{step}", "ipopt",
+                       {"x": xs, "p": ps, "f": ca.sumsqr(xs - reference), "g": g}, IPOPT_OPTIONS)
+    return solver, ca.Function("g_step", [xs, ps], [g]), idx, pidx, lo, hi
+
+
 def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, seed: int = 0) -> np.ndarray:
     """Improve ``guess`` step by step: solve each step's eager constraints for that step's own
     variables (an IK-like small NLP), the other variables entering as fixed parameters. With
@@ -398,30 +425,24 @@ def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, 
                     pa, pb = previous[arm]
                     guess[a:b] = guess[pa:pb]
                 previous[arm] = (a, b)
-        own = [(a, b, sym) for name, (a, b, sym) in blocks.items() if name.endswith(f"_s{step}")]
-        rest = [(a, b, sym) for name, (a, b, sym) in blocks.items() if not name.endswith(f"_s{step}")]
-        cons = [c for c in nlp.constraints if c.step == step and not c.lazy]
-        if not own or not cons:
+        if step not in nlp.seed_solvers:
+            nlp.seed_solvers[step] = _seed_solver(nlp, blocks, step)
+        entry = nlp.seed_solvers[step]
+        if entry is None:
             continue
-        idx = np.concatenate([np.arange(a, b) for a, b, _ in own])
-        xs = ca.vertcat(*[sym for *_, sym in own])
-        ps = ca.vertcat(*[sym for *_, sym in rest]) if rest else ca.SX(0, 1)
-        pidx = np.concatenate([np.arange(a, b) for a, b, _ in rest]) if rest else np.zeros(0, int)
-        g, lo, hi = _rows(cons)
-        solver = ca.nlpsol("seed", "ipopt", {"x": xs, "p": ps, "f": ca.sumsqr(xs - guess[idx]), "g": g},
-                           IPOPT_OPTIONS)
-        g_value = ca.Function("g_step", [xs, ps], [g])
+        solver, g_value, idx, pidx, lo, hi = entry
         best_x, best_violation = guess[idx], np.inf
         for attempt in range(SEED_TRIES):
             start = guess[idx] if attempt == 0 else np.clip(
                 guess[idx] + rng.normal(0.0, 0.8, idx.size), lbx[idx], ubx[idx])
+            params = np.concatenate([guess[pidx], guess[idx]])
             try:
-                out = solver(x0=start, p=guess[pidx], lbx=lbx[idx], ubx=ubx[idx], lbg=lo, ubg=hi)
+                out = solver(x0=start, p=params, lbx=lbx[idx], ubx=ubx[idx], lbg=lo, ubg=hi)
             except RuntimeError as err:  # evaluation errors are logged; the next start is tried
                 log.info("seeding step %d failed: %s", step, err)
                 continue
             xk = np.array(out["x"]).ravel()
-            values = np.array(g_value(xk, guess[pidx])).ravel()
+            values = np.array(g_value(xk, params)).ravel()
             violation = float(np.max(np.maximum(lo - values, values - hi), initial=0.0))
             if violation < best_violation:
                 best_x, best_violation = xk, violation
@@ -446,6 +467,15 @@ def _lazy_rows(nlp: KeyframeNlp):
     f = ca.Function("lazy", [nlp.x()], [ca.vertcat(*[c.expr for c in lazy])])
     rows = [(c, k) for c in lazy for k in range(c.expr.numel())]
     return rows, f
+
+
+def _close_rows(lazy_rows, lazy_f, x_value, active) -> list:
+    """Lazy rows not yet active whose value at ``x_value`` is below ``LAZY_ACTIVATION_M2``."""
+    if lazy_f is None:
+        return []
+    values = np.array(lazy_f(x_value)).ravel()
+    return [row for row, v in zip(lazy_rows, values, strict=True)
+            if v < LAZY_ACTIVATION_M2 and row not in active]
 
 
 def _solve_once(nlp: KeyframeNlp, active_rows, guess, lbx, ubx):
@@ -486,15 +516,13 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0) -> KeyframeSolution:
         if not nlp.violations(guess):  # the step-wise solution already satisfies everything
             best = (True, -float(_cost_function(nlp)(guess)), guess, [])
             break
-        active: list = []
+        active: list = _close_rows(lazy_rows, lazy_f, guess, [])
         try:
             for _ in range(LAZY_ROUNDS + 1):
                 xv, objective = _solve_once(nlp, active, guess, lbx, ubx)
                 if lazy_f is None:
                     break
-                values = np.array(lazy_f(xv)).ravel()
-                close = [row for row, v in zip(lazy_rows, values, strict=True)
-                         if v < LAZY_ACTIVATION_M2 and row not in active]
+                close = _close_rows(lazy_rows, lazy_f, xv, active)
                 if not close:
                     break
                 active += close
