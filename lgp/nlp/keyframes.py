@@ -69,20 +69,18 @@ class ArmFunctions:
         self.jacobian_local = self.kin.jacobian_function(arm.tcp_frame, "local")
         self.gravity = self.kin.gravity_function()
         joints = self.kin.joint_pose_exprs()
-        centers, radii, on_table, between_arms, link_names = [], [], [], [], []
+        centers, radii, on_table, between_arms = [], [], [], []
         for link in arm.spheres:
             for c, r in zip(link.centers_m, link.radii_m, strict=True):
                 centers.append(spatial.transform_point(joints[link.joint_id], ca.DM(c)))
                 radii.append(float(r))
                 on_table.append(link.joint_id >= 2 and "finger" not in link.link_name)
                 between_arms.append("finger" not in link.link_name and "hand" not in link.link_name)
-                link_names.append(link.link_name)
         self.sphere_centers = ca.Function("spheres", [self.kin.q], [ca.horzcat(*centers)]) if centers \
             else None
         self.sphere_radii = np.array(radii)
         self.sphere_table_mask = np.array(on_table, dtype=bool)
         self.sphere_arm_mask = np.array(between_arms, dtype=bool)
-        self.sphere_obstacle_mask = np.array(["finger" not in n for n in link_names], dtype=bool)
         """Spheres checked against the other arm: not the hand and fingers, which meet the
         other arm's at shared objects by design (held bottle, cap)."""
         self.lower = np.asarray(arm.model.lowerPositionLimit, dtype=float)
@@ -301,11 +299,7 @@ def _add_collisions(nlp: KeyframeNlp, step: int, label: str, acting: tuple[str, 
             nlp.add(step, label, f"{arm} spheres above table", z - (table_top_z + f.sphere_radii[mask]
                                                                   + SPHERE_CLEARANCE_M), 0.0, ca.inf)
         if arm in centers:
-            # fingers close on objects by design (also on fixed ones, like a beam held still):
-            # only the rest of the arm is kept off the scene's boxes and cylinders here; the
-            # plan's verification checks the real finger meshes
-            mask = np.flatnonzero(f.sphere_obstacle_mask).tolist()
-            arm_centers, arm_radii = centers[arm][:, mask], f.sphere_radii[mask] + SPHERE_CLEARANCE_M
+            arm_centers, arm_radii = centers[arm], f.sphere_radii + SPHERE_CLEARANCE_M
             for box in nlp.problem.boxes:
                 if box.name != "table":
                     rows = sphere_box_rows(arm_centers, arm_radii, box)
