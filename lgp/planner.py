@@ -83,7 +83,8 @@ class SkeletonRecord:
     """What happened to one skeleton.
 
     ``outcome`` is one of: pruned (force pre-check), nlp_infeasible (labelled violations),
-    solved, not_modelled (the domain lacks keyframe constraints for an action), skipped.
+    solved, not_modelled (the domain lacks keyframe constraints for an action), nlp_error
+    (CasADi or IPOPT raised), skipped (time budget or per-strategy NLP limit).
     """
 
     strategy: str
@@ -159,10 +160,15 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         t_nlp = time.perf_counter()
         try:
             nlp = keyframes.build(problem, skeleton, functions, choices)
+            solution = keyframes.solve(nlp, starts=config.nlp_starts, seed=config.seed)
         except ModelError as err:
             records.append(SkeletonRecord(strategy, skeleton.names, "not_modelled", str(err)))
             continue
-        solution = keyframes.solve(nlp, starts=config.nlp_starts, seed=config.seed)
+        except RuntimeError as err:  # a CasADi failure: recorded for this skeleton, never raised
+            log.warning("NLP of %s failed: %s", " -> ".join(skeleton.names), err)
+            records.append(SkeletonRecord(strategy, skeleton.names, "nlp_error",
+                                          f"CasADi/IPOPT error: {str(err).splitlines()[0][:200]}"))
+            continue
         times["nlp"] += time.perf_counter() - t_nlp
         if not solution.success:
             nlp_failures[signature] = nlp_failures.get(signature, 0) + 1
