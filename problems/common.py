@@ -43,7 +43,7 @@ def top_grasp(height_m: float, yaw):
 def side_grasp(height_m: float, yaw):
     """T_object_tcp of a horizontal grasp at ``height_m`` on the axis, approaching along yaw."""
     return spatial.pose_from_rotation_translation(
-        spatial._ops.matmul(spatial.rotation_z(yaw), spatial.rotation_y(np.pi / 2)),
+        spatial.rotation_rpy(0.0 * yaw, np.pi / 2, yaw),  # Rz(yaw) · Ry(pi/2)
         _vec(0.0, 0.0, height_m, yaw))
 
 
