@@ -169,7 +169,7 @@ class KeyframeNlp:
     gripper_targets: list = field(default_factory=list)  # (step, arm, name, T_world_target)
     object_events: list = field(default_factory=list)    # (step, "attach"|"detach", obj, arm, T_world_obj)
     step_object_poses: dict = field(default_factory=dict)  # step -> {obj: T_world_obj after the step}
-    seed_solvers: dict = field(default_factory=dict, repr=False)  # step -> cached seeding solver
+    cache: dict = field(default_factory=dict, repr=False)  # step -> seeding solver; "g" -> constraint Function
 
     def variable(self, name: str, size: int, lower, upper, initial) -> ca.SX:
         x = ca.SX.sym(name, size)
@@ -205,8 +205,9 @@ class KeyframeNlp:
 
     def violations(self, x_value: np.ndarray) -> list[tuple[str, float]]:
         """Labelled constraint violations at ``x_value``, largest first (only those > tolerance)."""
-        f = ca.Function("g", [self.x()], [self.g()])
-        g = np.array(f(x_value)).ravel()
+        if "g" not in self.cache:  # built once, after the NLP is complete
+            self.cache["g"] = ca.Function("g", [self.x()], [self.g()])
+        g = np.array(self.cache["g"](x_value)).ravel()
         out, i = [], 0
         for c in self.constraints:
             n = c.expr.numel()
@@ -419,9 +420,9 @@ def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, 
                     pa, pb = previous[arm]
                     guess[a:b] = guess[pa:pb]
                 previous[arm] = (a, b)
-        if step not in nlp.seed_solvers:
-            nlp.seed_solvers[step] = _seed_solver(nlp, blocks, step)
-        entry = nlp.seed_solvers[step]
+        if step not in nlp.cache:
+            nlp.cache[step] = _seed_solver(nlp, blocks, step)
+        entry = nlp.cache[step]
         if entry is None:
             continue
         solver, g_value, idx, pidx, lo, hi = entry
