@@ -95,7 +95,7 @@ def plot_planning_times(runs_csv: str | Path, out_png: str | Path,
                        label=None if "paper" in labelled else "paper (Table I)")
             labelled.add("paper")
     ax.set_yscale("log")
-    ax.set_xticks(range(len(scenarios)), labels, rotation=60, ha="right", fontsize=7)
+    ax.set_xticks(range(len(scenarios)), labels, rotation=35, ha="right", rotation_mode="anchor", fontsize=7)
     ax.set_ylabel("planning time [s] (bar: median)")
     ax.set_title("Planning time per scenario vs the paper's Table I")
     ax.grid(True, which="both", axis="y", alpha=0.3)
@@ -113,12 +113,13 @@ def plot_robustness(robustness_csv: str | Path, out_png: str | Path) -> Path:
         raise ConfigError(f"{robustness_csv}: no rows to plot")
     _require(rows, ("domain", "group", "series", "x", "x_unit", "cost"), robustness_csv)
     panels = list(dict.fromkeys((r["domain"], r["group"]) for r in rows))
-    fig, axes = plt.subplots(1, len(panels), figsize=(5.0 * len(panels), 4.2), constrained_layout=True,
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.0 * len(panels), 4.8), constrained_layout=True,
                              squeeze=False)
     for ax, (domain, group) in zip(axes[0], panels, strict=True):
         panel = [r for r in rows if (r["domain"], r["group"]) == (domain, group)]
         finite = [c for c in (_float(r["cost"]) for r in panel) if math.isfinite(c)]
         top = 1.15 * max(max(finite, default=1.0), 1.0)
+        stagger = 0  # series with infinite points, each drawn a little higher so none hides another
         for k, series in enumerate(dict.fromkeys(r["series"] for r in panel)):
             pts = sorted((_float(r["x"]), _float(r["cost"])) for r in panel if r["series"] == series)
             xs = [x for x, _ in pts]
@@ -127,17 +128,19 @@ def plot_robustness(robustness_csv: str | Path, out_png: str | Path) -> Path:
             (line,) = ax.plot(xs, ys, style, marker="o", ms=3, label=series)
             inf_x = [x for x, c in pts if math.isinf(c)]
             if inf_x:
-                ax.plot(inf_x, [top] * len(inf_x), linestyle="none", marker="^", mfc="none", ms=6,
+                y = top * (1.0 + 0.035 * stagger)
+                ax.plot(inf_x, [y] * len(inf_x), linestyle="none", marker="^", mfc="none", ms=6,
                         color=line.get_color(), clip_on=False)
+                stagger += 1
         ax.axhline(top, color="0.5", lw=0.8, ls=":")
-        ax.text(0.01, top, " inf (Pr = 0)", transform=ax.get_yaxis_transform(), va="bottom", fontsize=7,
-                color="0.3")
-        ax.set_ylim(-0.02 * top, top * 1.08)
+        ax.text(1.0, top * (1.0 + 0.035 * max(stagger - 1, 0)), "inf (Pr = 0) ", transform=ax.get_yaxis_transform(),
+                ha="right", va="bottom", fontsize=7, color="0.3")
+        ax.set_ylim(-0.02 * top, top * (1.06 + 0.035 * stagger))
         ax.set_xlabel(_x_label(panel))
         ax.set_ylabel("cost -log Pr[success]")
         ax.set_title(f"{domain}: {group}")
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, loc="upper right" if group != "nut" else "upper center")
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2, frameon=False)
     return _save(fig, out_png)
 
 

@@ -286,7 +286,7 @@ def run_specs(experiment: Experiment) -> list[RunSpec]:
 
 # ----------------------------------------------------------------------------- robustness sweep
 SWEEP_COLUMNS = ("domain", "group", "series", "x", "x_unit", "cost", "probability", "worst")
-"""Sweep table: ``group`` is the panel (twist, fixture, nut), ``worst`` the most often violated joint."""
+"""Sweep table: ``group`` is the panel (twist, fixture, weight), ``worst`` the most often violated joint."""
 
 FORCES_N = tuple(float(f) for f in np.linspace(0.0, 40.0, 21))
 """Extra downward force values of the bottle sweep [N] (the planner's bounds, 2 N steps)."""
@@ -369,7 +369,7 @@ def nut_sweep(masses_kg: Sequence[float] = MASSES_KG, positions: int = WEIGHT_PO
         pick = nut.weight_pick_chain("arm0", "weight", p, PANDA_EFFORT_NM, float(m))
         est = _cost([pick], {**nut.physical_values(p, float(m)), "grasp_yaw": 0.0}, nut.PERTURBATION_KINDS,
                     sizes)
-        rows.append({"domain": "nut", "group": "nut", "series": "grasp (pick weight)", "x": float(m),
+        rows.append({"domain": "nut", "group": "weight", "series": "grasp (pick weight)", "x": float(m),
                      "x_unit": "kg", "cost": est.cost, "probability": est.probability,
                      "worst": est.worst_label or ""})
         estimates = [_cost([fixture], {**nut.physical_values(p, float(m)), "weight_position_m": float(x)},
@@ -377,7 +377,7 @@ def nut_sweep(masses_kg: Sequence[float] = MASSES_KG, positions: int = WEIGHT_PO
                      for x in np.linspace(lo, hi, positions)]
         estimates.sort(key=lambda e: e.cost)
         median = estimates[len(estimates) // 2]
-        rows.append({"domain": "nut", "group": "nut", "series": "weight fixture (median over positions)",
+        rows.append({"domain": "nut", "group": "weight", "series": "weight fixture (median over positions)",
                      "x": float(m), "x_unit": "kg", "cost": median.cost, "probability": median.probability,
                      "worst": median.worst_label or ""})
     return rows
