@@ -142,9 +142,24 @@ def _repair_tail(path: Path) -> None:
         fh.truncate(cut)
 
 
+def _lock(path: Path):
+    """An exclusive lock on the table itself (one batch writes a table at a time); creates it empty."""
+    lock = open(path, "a")
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: no locking
+        return lock
+    try:
+        fcntl.flock(lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as exc:
+        lock.close()
+        raise ConfigError(f"{path}: another batch is writing this table; wait for it to finish, or write "
+                          "to another --out") from exc
+    return lock
+
+
 def _open_table(path: Path, header: list[str]):
     """Open ``path`` for appending rows under ``header`` (written if the file is new)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
     if path.exists() and path.stat().st_size > 0:
         _repair_tail(path)
         with open(path, newline="", encoding="utf-8") as fh:
@@ -253,9 +268,15 @@ def run_batch(specs: Iterable[RunSpec], worker: Callable[[Any], Mapping], path: 
         if spec.key in seen:
             raise ConfigError(f"run key {spec.key} appears twice in the batch")
         seen.add(spec.key)
-    done = {tuple(row[c] for c in key_columns): row for row in read_table(path, key_columns)}
-    todo = [s for s in specs if s.key not in done or (retry_errors and done[s.key].get("error"))]
-    fh, writer = _open_table(path, header)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lock = _lock(path)
+    try:
+        done = {tuple(row[c] for c in key_columns): row for row in read_table(path, key_columns)}
+        todo = [s for s in specs if s.key not in done or (retry_errors and done[s.key].get("error"))]
+        fh, writer = _open_table(path, header)
+    except BaseException:
+        lock.close()
+        raise
     written: list[dict[str, str]] = []
     failed = 0
 
@@ -296,4 +317,5 @@ def run_batch(specs: Iterable[RunSpec], worker: Callable[[Any], Mapping], path: 
                     pool.shutdown(wait=True, cancel_futures=True)
     finally:
         fh.close()
+        lock.close()
     return BatchSummary(path, len(specs), len(specs) - len(todo), len(written), failed, tuple(written))

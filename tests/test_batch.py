@@ -175,3 +175,15 @@ def test_process_pool_runs_and_records_errors(tmp_path):
     assert (summary.ran, summary.failed) == (3, 1)
     assert sorted(seen) == [(1, 3), (2, 3), (3, 3)]
     assert {r["name"]: r["value"] for r in read_table(out, KEYS)} == {"a": "4", "b": "", "c": "9"}
+
+
+def test_second_writer_on_the_same_table_is_refused(tmp_path):
+    out = tmp_path / "runs.csv"
+
+    def nested(payload):
+        with pytest.raises(Exception, match="another batch"):
+            run_batch(_specs(["x"]), square, out, key_columns=KEYS, columns=COLUMNS)
+        return square(payload)
+
+    summary = run_batch(_specs(["a"]), nested, out, key_columns=KEYS, columns=COLUMNS)
+    assert summary.failed == 0 and [r["name"] for r in read_table(out)] == ["a"]
