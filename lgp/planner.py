@@ -159,7 +159,8 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
             continue
         t_nlp = time.perf_counter()
         try:
-            nlp = keyframes.build(problem, skeleton, functions, choices)
+            sigmas = _surrogate_sigmas(problem, skeleton, choices, config) if config.robust else None
+            nlp = keyframes.build(problem, skeleton, functions, choices, sigmas)
             solution = keyframes.solve(nlp, starts=config.nlp_starts, seed=config.seed)
         except ModelError as err:
             records.append(SkeletonRecord(strategy, skeleton.names, "not_modelled", str(err)))
@@ -223,6 +224,30 @@ def _force_choices(problem: Problem, skeleton: Skeleton, config: PlannerConfig):
     return choices, ""
 
 
+def _surrogate_sigmas(problem: Problem, skeleton: Skeleton, choices: dict, config: PlannerConfig) -> dict:
+    """Per forceful step, the first-order std of each kinematics-free margin at the chosen
+    force parameters (for the NLP's smooth robustness cost)."""
+    out = {}
+    for step, (act, state) in enumerate(zip(skeleton.actions, skeleton.states, strict=False)):
+        sem = problem.semantics(act, state)
+        if not sem.forceful:
+            continue
+        nominal = {**sem.physical, **{p.name: p.initial for p in sem.params}, **choices.get(step, {})}
+        sigmas = {}
+        for chain in sem.chains:
+            for joint in chain.joints:
+                if joint.needs_kinematics or not joint.symbolic:
+                    continue
+                label = f"{chain.name}: {joint.label}"
+
+                def single(values, chain=chain, label=label):
+                    return chain.margins(values, with_kinematics=False)[label]
+                sigma = np.asarray(robustness.margin_sigma(single, nominal, _kinds(sem), config.perturbations))
+                sigmas[label] = float(np.max(sigma))
+        out[step] = sigmas
+    return out
+
+
 def _kinds(sem) -> dict:
     return {k: ParamKind[v] for k, v in sem.kinds.items() if k in sem.physical}
 
@@ -262,8 +287,8 @@ def _score(problem, skeleton, nlp, solution, choices, config):
     x = nlp.x()
     for step, (act, state) in enumerate(zip(skeleton.actions, skeleton.states, strict=False)):
         sem = problem.semantics(act, state)
-        params = {k[: -len(f"_s{step}")]: v for k, v in solution.params.items() if k.endswith(f"_s{step}")}
-        params.update(choices.get(step, {}))
+        params = dict(choices.get(step, {}))   # fixed force choices, unless the NLP chose them
+        params.update({k[: -len(f"_s{step}")]: v for k, v in solution.params.items() if k.endswith(f"_s{step}")})
         configs = {arm: q for (s, arm), q in solution.configurations.items() if s == step}
         margins, wrenches, probability, cost = {}, {}, None, None
         if sem.forceful:

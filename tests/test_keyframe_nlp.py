@@ -78,3 +78,23 @@ def test_unreachable_bottle_is_reported_per_strategy():
     assert record.outcome == "nlp_infeasible"
     assert "grasp_twist(arm0, bottle, table)" in record.reason
     assert any("FT+SF(T)" in line for line in [r.strategy for r in result.records])
+
+
+def test_free_extra_force_and_surrogate_cost(high_mu):
+    import casadi as ca
+
+    from lgp import robustness
+
+    problem, functions = high_mu
+    sk = _first_skeleton(problem, "GT+SF(T)")
+    plain = keyframes.build(problem, sk, functions, {1: {"f_extra": 20.0}})
+    assert "f_extra_s1" in [name for name, *_ in plain.variables]       # a variable, started at 20 N
+    label = "fixture table: bottle base on table"
+    robust = keyframes.build(problem, sk, functions, {1: {"f_extra": 20.0}}, {1: {label: 0.1}})
+    _, _, x0 = plain.bounds()
+    cost = lambda nlp: float(ca.Function("c", [nlp.x()], [nlp.cost])(x0))  # noqa: E731
+    # the base margin at 20 N extra push, in closed form: 1 - (t_z / (0.6 r mu N))^2
+    p = bottle.BottleParams(table_mu=0.6)
+    N = p.f_z_n + 20.0 + p.bottle_mass_kg * 9.81
+    margin = 1 - (p.t_z_nm / (0.6 * p.bottle_radius_m * p.table_mu * N)) ** 2
+    assert cost(robust) - cost(plain) == pytest.approx(robustness.surrogate_cost(margin, 0.1), rel=1e-9)

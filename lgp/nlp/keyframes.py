@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from lgp import spatial
+from lgp import robustness, spatial
 from lgp.errors import ModelError
 from lgp.kinematics import ArmKinematics
 from lgp.logic import Skeleton
@@ -226,11 +226,21 @@ class KeyframeNlp:
         return "\n".join(lines)
 
 
-def build(problem: Problem, skeleton: Skeleton, functions: dict, force_choices: dict) -> KeyframeNlp:
+FORCE_ANCHOR_WEIGHT = 1e-2
+"""Weight of ``((f - f_precheck) / range)²`` that keeps a free force parameter near the
+pre-check's (most stable or most robust) choice unless the geometry needs otherwise."""
+
+
+def build(problem: Problem, skeleton: Skeleton, functions: dict, force_choices: dict,
+          surrogate_sigmas: dict | None = None) -> KeyframeNlp:
     """Build the keyframe NLP of ``skeleton``.
 
-    ``functions`` maps arm names to ``ArmFunctions``; ``force_choices[step]`` holds the fixed
-    values of that step's force parameters (from the pre-check).
+    ``functions`` maps arm names to ``ArmFunctions``. ``force_choices[step]`` holds the
+    pre-check's values of that step's force parameters: they start (and anchor) free NLP
+    variables when every joint of the step's chains has a CasADi margin, and are fixed
+    otherwise (an LP-only joint, e.g. the beam's friction cone, cannot follow them).
+    ``surrogate_sigmas[step]``, in robust mode, maps chain joint labels to the std of their
+    margin [margin units]; each such margin then adds ``−log Φ(m / σ)`` to the cost.
     """
     nlp = KeyframeNlp(problem, skeleton, functions)
     nlp.current_q = {a.name: ca.SX(ca.DM(a.q_home)) for a in problem.arms}
@@ -246,10 +256,16 @@ def build(problem: Problem, skeleton: Skeleton, functions: dict, force_choices: 
             previous = last_q.get(arm, ca.DM(f.arm.q_home))
             nlp.cost += ca.sumsqr(q - previous)
             last_q[arm] = q
-        params = dict(force_choices.get(step, {}))
+        chosen = force_choices.get(step, {})
+        all_symbolic = all(j.symbolic for c in sem.chains for j in c.joints)
+        params = {}
         for p in sem.params:
-            if p.name not in params:
-                params[p.name] = nlp.variable(f"{p.name}_s{step}", 1, p.lower, p.upper, p.initial)
+            if p.name in chosen and not all_symbolic:
+                params[p.name] = chosen[p.name]
+                continue
+            params[p.name] = nlp.variable(f"{p.name}_s{step}", 1, p.lower, p.upper, chosen.get(p.name, p.initial))
+            if p.name in chosen and p.upper > p.lower:
+                nlp.cost += FORCE_ANCHOR_WEIGHT * ((params[p.name] - chosen[p.name]) / (p.upper - p.lower)) ** 2
         ctx = StepContext(nlp, step, act.label, params)
         if sem.arms and sem.keyframe is None:
             raise ModelError(f"step {step} {act.label}: the domain gives no keyframe constraints "
@@ -257,14 +273,14 @@ def build(problem: Problem, skeleton: Skeleton, functions: dict, force_choices: 
         if sem.keyframe is not None:
             sem.keyframe(ctx)
         if sem.forceful:
-            _add_chain_constraints(nlp, ctx, sem, params)
+            _add_chain_constraints(nlp, ctx, sem, params, (surrogate_sigmas or {}).get(step, {}))
         if sem.arms:
             _add_collisions(nlp, step, act.label, sem.arms)
         nlp.step_object_poses[step] = {obj: nlp.object_pose(obj) for obj in nlp.poses}
     return nlp
 
 
-def _add_chain_constraints(nlp: KeyframeNlp, ctx: StepContext, sem, params: dict) -> None:
+def _add_chain_constraints(nlp: KeyframeNlp, ctx: StepContext, sem, params: dict, sigmas: dict) -> None:
     values = {k: (ca.DM(v) if isinstance(v, np.ndarray) else v) for k, v in sem.physical.items()}
     values.update(params)
     T_world_task = nlp.task_frames.get(ctx.step)
@@ -283,6 +299,9 @@ def _add_chain_constraints(nlp: KeyframeNlp, ctx: StepContext, sem, params: dict
             if joint.symbolic and joint.label in wrenches:
                 margin = joint.margin(values, wrenches[joint.label])
                 ctx.at_least(f"{chain.name}: {joint.label} margin", margin, 0.0)
+                sigma = sigmas.get(f"{chain.name}: {joint.label}")
+                if sigma is not None and sigma > 0.0:
+                    nlp.cost += ca.sum1(ca.vec(robustness.surrogate_cost(margin, sigma)))
 
 
 def _add_collisions(nlp: KeyframeNlp, step: int, label: str, acting: tuple[str, ...]) -> None:
@@ -533,7 +552,8 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0) -> KeyframeSolution:
             break
     if best is None:
         return KeyframeSolution(False, x0, float("inf"), (("IPOPT failed at every start", float("inf")),),
-                                {}, starts, time.perf_counter() - t0)
+                                configurations={}, params={}, starts=starts,
+                                solve_time_s=time.perf_counter() - t0)
     feasible, neg_f, xv, violations = best
     configurations, params, i = {}, {}, 0
     for name, sym, *_ in nlp.variables:
