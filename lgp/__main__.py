@@ -12,6 +12,7 @@ import argparse
 import json
 import logging
 import math
+import signal
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -138,6 +139,11 @@ def _batch(args) -> int:
 
     def progress(p):
         print(experiments.progress_line(p), flush=True)
+
+    def stop(signum, frame):  # SIGTERM: unwind so the worker pool is shut down, rows kept
+        raise SystemExit(f"stopped by signal {signum}; rerun the same command to resume")
+
+    signal.signal(signal.SIGTERM, stop)
 
     summary = run_batch(specs, experiments.run_one, out, key_columns=experiments.KEY_COLUMNS,
                         columns=experiments.RESULT_COLUMNS, workers=args.workers, executor=executor,
