@@ -27,14 +27,13 @@ from lgp import robustness, spatial
 from lgp.errors import ModelError
 from lgp.kinematics import ArmKinematics
 from lgp.logic import Skeleton
+from lgp.nlp import collision
 from lgp.problem import Problem
 
 log = logging.getLogger(__name__)
 
 CONSTRAINT_TOLERANCE = 1e-6
 """Largest violation [m, rad, margin units] accepted from IPOPT as feasible."""
-SPHERE_CLEARANCE_M = 0.0
-"""Required gap between collision spheres and the table top or the other arm's spheres [m]."""
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                  "ipopt.max_iter": 150, "ipopt.max_cpu_time": 2.0, "ipopt.tol": 1e-8, "ipopt.constr_viol_tol": 1e-7}
 
@@ -305,67 +304,8 @@ def _add_chain_constraints(nlp: KeyframeNlp, ctx: StepContext, sem, params: dict
 
 
 def _add_collisions(nlp: KeyframeNlp, step: int, label: str, acting: tuple[str, ...]) -> None:
-    table_top_z = max((b.T_world_box[2, 3] + b.size_m[2] / 2 for b in nlp.problem.boxes
-                       if b.name == "table"), default=None)
-    centers = {}
-    for name, f in nlp.functions.items():
-        if f.sphere_centers is not None:
-            centers[name] = f.sphere_centers(nlp.current_q[name])
-    for arm in acting:
-        f = nlp.functions[arm]
-        if arm in centers and table_top_z is not None:
-            mask = np.flatnonzero(f.sphere_table_mask)
-            z = centers[arm][2, mask.tolist()].T
-            nlp.add(step, label, f"{arm} spheres above table", z - (table_top_z + f.sphere_radii[mask]
-                                                                  + SPHERE_CLEARANCE_M), 0.0, ca.inf)
-        if arm in centers:
-            arm_centers, arm_radii = centers[arm], f.sphere_radii + SPHERE_CLEARANCE_M
-            for box in nlp.problem.boxes:
-                if box.name != "table":
-                    rows = sphere_box_rows(arm_centers, arm_radii, box)
-                    nlp.add(step, label, f"{arm} clear of {box.name}", rows, 0.0, ca.inf, lazy=True)
-            for cylinder in nlp.problem.cylinders:
-                rows = sphere_cylinder_rows(arm_centers, arm_radii, cylinder)
-                nlp.add(step, label, f"{arm} clear of {cylinder.name}", rows, 0.0, ca.inf, lazy=True)
-        for other in centers:
-            if other == arm or other not in centers:
-                continue
-            fo = nlp.functions[other]
-            ia, ib = np.flatnonzero(f.sphere_arm_mask), np.flatnonzero(fo.sphere_arm_mask)
-            a, b = centers[arm][:, ia.tolist()], centers[other][:, ib.tolist()]
-            gaps = []
-            for k, i in enumerate(ia):
-                d2 = ca.sum1((b - ca.repmat(a[:, k], 1, b.shape[1])) ** 2)
-                gaps.append(d2.T - (f.sphere_radii[i] + fo.sphere_radii[ib] + SPHERE_CLEARANCE_M) ** 2)
-            nlp.add(step, label, f"{arm} clear of {other}", ca.vertcat(*gaps), 0.0, ca.inf, lazy=True)
-
-
-def sphere_box_rows(centers_world: ca.SX, radii_m: np.ndarray, box) -> ca.SX:
-    """One row per sphere: (squared distance from its centre to the box) − radius² [m²].
-
-    With the centre in box coordinates ``p`` and half sizes ``h``, the distance is
-    ``|max(|p| − h, 0)|``; the squared form is continuously differentiable (>= 0: clear).
-    """
-    R, t = ca.DM(box.T_world_box[:3, :3]), ca.DM(box.T_world_box[:3, 3])
-    local = ca.mtimes(R.T, centers_world - ca.repmat(t, 1, centers_world.shape[1]))
-    half = ca.repmat(ca.DM(box.size_m / 2.0), 1, centers_world.shape[1])
-    outside = ca.fmax(ca.fabs(local) - half, 0.0)
-    return (ca.sum1(outside ** 2) - ca.DM(radii_m).T ** 2).T
-
-
-def sphere_cylinder_rows(centers_world: ca.SX, radii_m: np.ndarray, cylinder) -> ca.SX:
-    """One row per sphere: (squared distance from its centre to the cylinder) − radius² [m²].
-
-    In cylinder coordinates (axis z, centred), with radial distance ρ from the axis, the
-    distance is ``|(max(ρ − R, 0), max(|z| − H/2, 0))|``.
-    """
-    T = cylinder.T_world_cylinder
-    R, t = ca.DM(T[:3, :3]), ca.DM(T[:3, 3])
-    local = ca.mtimes(R.T, centers_world - ca.repmat(t, 1, centers_world.shape[1]))
-    rho = ca.sqrt(local[0, :] ** 2 + local[1, :] ** 2 + 1e-12)
-    radial = ca.fmax(rho - cylinder.radius_m, 0.0)
-    axial = ca.fmax(ca.fabs(local[2, :]) - cylinder.height_m / 2.0, 0.0)
-    return (radial ** 2 + axial ** 2 - ca.DM(radii_m).T ** 2).T
+    for name, expr, lazy in collision.collision_rows(nlp.problem, nlp.functions, nlp.current_q, acting):
+        nlp.add(step, label, name, expr, 0.0, ca.inf, lazy=lazy)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,86 @@
+"""Collision terms of the NLPs: arm link spheres against the table top, the scene's boxes and
+cylinders, and the other arm's spheres.
+
+Every row is ``>= 0`` when clear. Table rows are linear in the sphere heights; box, cylinder
+and arm-arm rows are squared distances minus squared radii [m²], continuously differentiable,
+and marked lazy (the solver adds only those a solution comes close to).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+SPHERE_CLEARANCE_M = 0.0
+"""Required gap between collision spheres and the table top, boxes, cylinders or the other
+arm's spheres [m]."""
+
+
+def collision_rows(problem, functions: dict, q_by_arm: dict, acting) -> list[tuple[str, ca.SX, bool]]:
+    """(name, rows, lazy) for the ``acting`` arms at configurations ``q_by_arm`` (every arm's,
+    SX or DM); ``functions`` maps arm names to ``lgp.nlp.keyframes.ArmFunctions``."""
+    out = []
+    table_top_z = max((b.T_world_box[2, 3] + b.size_m[2] / 2 for b in problem.boxes
+                       if b.name == "table"), default=None)
+    centers = {name: f.sphere_centers(q_by_arm[name]) for name, f in functions.items()
+               if f.sphere_centers is not None}
+    for arm in acting:
+        if arm not in centers:
+            continue
+        f = functions[arm]
+        radii = f.sphere_radii + SPHERE_CLEARANCE_M
+        if table_top_z is not None:
+            mask = np.flatnonzero(f.sphere_table_mask)
+            z = centers[arm][2, mask.tolist()].T
+            out.append((f"{arm} spheres above table", z - (table_top_z + radii[mask]), False))
+        for box in problem.boxes:
+            if box.name != "table":
+                out.append((f"{arm} clear of {box.name}", sphere_box_rows(centers[arm], radii, box), True))
+        for cylinder in problem.cylinders:
+            out.append((f"{arm} clear of {cylinder.name}",
+                        sphere_cylinder_rows(centers[arm], radii, cylinder), True))
+        for other in centers:
+            if other != arm:
+                out.append((f"{arm} clear of {other}",
+                            _sphere_pair_rows(f, functions[other], centers[arm], centers[other]), True))
+    return out
+
+
+def _sphere_pair_rows(f, fo, a_all: ca.SX, b_all: ca.SX) -> ca.SX:
+    """Squared centre distance minus squared radius sum for every sphere pair of two arms
+    (hands and fingers left out: they meet at shared objects by design)."""
+    ia, ib = np.flatnonzero(f.sphere_arm_mask), np.flatnonzero(fo.sphere_arm_mask)
+    a, b = a_all[:, ia.tolist()], b_all[:, ib.tolist()]
+    gaps = []
+    for k, i in enumerate(ia):
+        d2 = ca.sum1((b - ca.repmat(a[:, k], 1, b.shape[1])) ** 2)
+        gaps.append(d2.T - (f.sphere_radii[i] + fo.sphere_radii[ib] + SPHERE_CLEARANCE_M) ** 2)
+    return ca.vertcat(*gaps)
+
+
+def sphere_box_rows(centers_world: ca.SX, radii_m: np.ndarray, box) -> ca.SX:
+    """One row per sphere: (squared distance from its centre to the box) − radius² [m²].
+
+    With the centre in box coordinates ``p`` and half sizes ``h``, the distance is
+    ``|max(|p| − h, 0)|``; the squared form is continuously differentiable (>= 0: clear).
+    """
+    R, t = ca.DM(box.T_world_box[:3, :3]), ca.DM(box.T_world_box[:3, 3])
+    local = ca.mtimes(R.T, centers_world - ca.repmat(t, 1, centers_world.shape[1]))
+    half = ca.repmat(ca.DM(box.size_m / 2.0), 1, centers_world.shape[1])
+    outside = ca.fmax(ca.fabs(local) - half, 0.0)
+    return (ca.sum1(outside ** 2) - ca.DM(radii_m).T ** 2).T
+
+
+def sphere_cylinder_rows(centers_world: ca.SX, radii_m: np.ndarray, cylinder) -> ca.SX:
+    """One row per sphere: (squared distance from its centre to the cylinder) − radius² [m²].
+
+    In cylinder coordinates (axis z, centred), with radial distance ρ from the axis, the
+    distance is ``|(max(ρ − R, 0), max(|z| − H/2, 0))|``.
+    """
+    T = cylinder.T_world_cylinder
+    R, t = ca.DM(T[:3, :3]), ca.DM(T[:3, 3])
+    local = ca.mtimes(R.T, centers_world - ca.repmat(t, 1, centers_world.shape[1]))
+    rho = ca.sqrt(local[0, :] ** 2 + local[1, :] ** 2 + 1e-12)
+    radial = ca.fmax(rho - cylinder.radius_m, 0.0)
+    axial = ca.fmax(ca.fabs(local[2, :]) - cylinder.height_m / 2.0, 0.0)
+    return (radial ** 2 + axial ** 2 - ca.DM(radii_m).T ** 2).T

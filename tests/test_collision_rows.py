@@ -1,0 +1,67 @@
+"""NLP collision rows against closed-form distances, and their gradients against finite
+differences."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from lgp import spatial
+from lgp.nlp.collision import sphere_box_rows, sphere_cylinder_rows
+from lgp.types import Box, Cylinder
+
+EXACT = 1e-12     # [m²]
+FD_TOL = 1e-6     # finite-difference gradient agreement [m² / m]
+
+
+def _box():
+    return Box("b", spatial.pose_from_rotation_translation(spatial.rotation_z(0.4), np.array([0.3, -0.1, 0.2])),
+               np.array([0.2, 0.1, 0.3]))
+
+
+def _box_distance(box, p):
+    local = box.T_world_box[:3, :3].T @ (p - box.T_world_box[:3, 3])
+    return np.linalg.norm(np.maximum(np.abs(local) - box.size_m / 2, 0.0))
+
+
+def _cylinder_distance(c, p):
+    local = c.T_world_cylinder[:3, :3].T @ (p - c.T_world_cylinder[:3, 3])
+    radial = max(np.hypot(local[0], local[1]) - c.radius_m, 0.0)
+    axial = max(abs(local[2]) - c.height_m / 2, 0.0)
+    return np.hypot(radial, axial)
+
+
+def test_box_rows_are_squared_distance_minus_squared_radius():
+    rng = np.random.default_rng(0)
+    box = _box()
+    centers = rng.uniform(-0.5, 0.8, (3, 40))
+    radii = rng.uniform(0.01, 0.1, 40)
+    rows = np.array(sphere_box_rows(ca.DM(centers), radii, box)).ravel()
+    for i in range(40):
+        assert abs(rows[i] - (_box_distance(box, centers[:, i]) ** 2 - radii[i] ** 2)) < EXACT
+
+
+def test_cylinder_rows_are_squared_distance_minus_squared_radius():
+    rng = np.random.default_rng(1)
+    cyl = Cylinder("c", spatial.pose_from_rotation_translation(spatial.rotation_x(0.3), np.array([0.1, 0.2, 0.1])),
+                   0.05, 0.2)
+    centers = rng.uniform(-0.3, 0.5, (3, 40))
+    radii = rng.uniform(0.01, 0.1, 40)
+    rows = np.array(sphere_cylinder_rows(ca.DM(centers), radii, cyl)).ravel()
+    for i in range(40):
+        assert abs(rows[i] - (_cylinder_distance(cyl, centers[:, i]) ** 2 - radii[i] ** 2)) < 1e-10
+
+
+@pytest.mark.parametrize("seed", [2, 3])
+def test_box_row_gradient_matches_finite_differences(seed):
+    rng = np.random.default_rng(seed)
+    box = _box()
+    c = ca.SX.sym("c", 3)
+    f = ca.Function("f", [c], [sphere_box_rows(c, np.array([0.05]), box)])
+    J = ca.Function("J", [c], [ca.jacobian(f(c), c)])
+    h = 1e-6
+    for _ in range(10):
+        p = box.T_world_box[:3, 3] + rng.uniform(-0.4, 0.4, 3)
+        if _box_distance(box, p) < 1e-3:
+            continue
+        fd = np.array([(float(f(p + h * e)) - float(f(p - h * e))) / (2 * h) for e in np.eye(3)])
+        assert np.abs(np.array(J(p)).ravel() - fd).max() < FD_TOL
