@@ -21,6 +21,7 @@ from lgp import robustness
 from lgp.errors import ConfigError, ModelError
 from lgp.logic import Skeleton, enumerate_skeletons
 from lgp.nlp import keyframes
+from lgp.nlp.paths import PathSegment, plan_paths
 from lgp.precheck import check_action
 from lgp.problem import Problem
 from lgp.robustness import ParamKind, PerturbationSizes
@@ -40,6 +41,8 @@ class PlannerConfig:
     seed: int = 0                     # seeds NLP multi-starts and Monte-Carlo samples
     nlp_starts: int = 3               # IPOPT starts per skeleton, >= 1
     nlp_tries_per_strategy: int = 2   # skeletons of one strategy sent to the NLP before giving up, >= 1
+    paths: bool = True                # plan collision-free joint paths for the chosen plan's moves
+    path_waypoints: int = 8           # configurations per path, ends included, >= 2
     forbid: frozenset = frozenset()   # action names or strategy tags never used
     allow: frozenset | None = None    # if given, only these action names or tags are used
     perturbations: PerturbationSizes = field(default_factory=PerturbationSizes)
@@ -53,6 +56,8 @@ class PlannerConfig:
             raise ConfigError(f"time_budget_s must be > 0 s, got {self.time_budget_s!r}")
         if not (isinstance(self.nlp_starts, int) and self.nlp_starts >= 1):
             raise ConfigError(f"nlp_starts must be an integer >= 1, got {self.nlp_starts!r}")
+        if not (isinstance(self.path_waypoints, int) and self.path_waypoints >= 2):
+            raise ConfigError(f"path_waypoints must be an integer >= 2, got {self.path_waypoints!r}")
         if not (isinstance(self.nlp_tries_per_strategy, int) and self.nlp_tries_per_strategy >= 1):
             raise ConfigError("nlp_tries_per_strategy must be an integer >= 1, got "
                               f"{self.nlp_tries_per_strategy!r}")
@@ -110,7 +115,10 @@ class PlanResult:
     reason: str = ""
     verification: Verification | None = None
     """Independent re-check of the chosen plan (Pinocchio FK, joint limits, numpy margins,
-    coal mesh clearances); a plan that fails it is still returned, flagged here."""
+    coal mesh clearances at keyframes and path waypoints); a plan that fails it is still
+    returned, flagged here."""
+    paths: tuple[PathSegment, ...] = ()
+    """Joint-space paths of the chosen plan's moves (empty with ``PlannerConfig.paths=False``)."""
 
     def why_not(self, strategy: str) -> list[str]:
         """Why each skeleton of ``strategy`` was not chosen, in problem terms."""
@@ -192,13 +200,19 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         reason = f"no skeleton up to {config.max_length} steps is feasible"
         return PlanResult(False, "", (), math.inf, 0.0, tuple(records), times, reason)
     strategy, skeleton, cost, probability, steps, nlp, solution = best
+    paths: tuple[PathSegment, ...] = ()
+    if config.paths:
+        t_paths = time.perf_counter()
+        paths = plan_paths(problem, skeleton, functions, solution.configurations, config.path_waypoints,
+                           config.seed)
+        times["paths"] = time.perf_counter() - t_paths
     t_verify = time.perf_counter()
-    verification = verify(problem, nlp, solution, {s.index: s.margins for s in steps if s.margins})
+    verification = verify(problem, nlp, solution, {s.index: s.margins for s in steps if s.margins}, paths=paths)
     times["verify"] = time.perf_counter() - t_verify
     if not verification.passed:
         log.warning("plan %s failed verification: %s", strategy, "; ".join(verification.failures))
     return PlanResult(True, strategy, steps, cost, probability, tuple(records), times,
-                      verification=verification)
+                      verification=verification, paths=paths)
 
 
 def _signature(skeleton: Skeleton, arm_names: frozenset) -> tuple:

@@ -8,7 +8,7 @@ with other tools:
 * every keyframe configuration is within the URDF joint limits;
 * every chain margin, evaluated in numpy at the solution (LP joints included), is >= 0;
 * coal distances between the arms' real collision meshes and the scene's boxes and cylinders
-  (and between the two arms) are >= 0 at every keyframe.
+  (and between the two arms) are >= 0 at every keyframe and every path waypoint.
 """
 
 from __future__ import annotations
@@ -49,12 +49,14 @@ def _tcp_pinocchio(arm, q) -> np.ndarray:
     return data.oMf[arm.model.getFrameId(arm.tcp_frame)].homogeneous
 
 
-def verify(problem, nlp, solution, step_margins: dict, ignore=None) -> Verification:
+def verify(problem, nlp, solution, step_margins: dict, ignore=None, paths=()) -> Verification:
     """Check ``solution`` of ``nlp`` (see the module docstring); ``step_margins`` maps a step
-    to its chain margins (label -> numpy margin) at the solution."""
+    to its chain margins (label -> numpy margin) at the solution; ``paths`` are the moves'
+    ``PathSegment``s, whose waypoints get the joint-limit and mesh-clearance checks too."""
     arms = {arm.name: arm for arm in problem.arms}
     failures, checks = [], {"gripper poses": 0, "object placements": 0, "joint limits": 0,
-                            "chain margins": 0, "keyframes (mesh clearance)": 0}
+                            "chain margins": 0, "keyframes (mesh clearance)": 0,
+                            "path waypoints (mesh clearance)": 0}
     x = nlp.x()
     current = {name: np.asarray(arm.q_home, dtype=float) for name, arm in arms.items()}
     at_step = {}
@@ -103,17 +105,27 @@ def verify(problem, nlp, solution, step_margins: dict, ignore=None) -> Verificat
             if float(np.min(margin)) < -MARGIN_TOL:
                 failures.append(f"step {step} {label}: margin {float(np.min(margin)):.3g} < 0")
 
+    poses_to_check = [(f"step {s}", "keyframes (mesh clearance)", at_step[s])
+                      for s in sorted({s for s, _ in solution.configurations})]
+    for segment in paths:
+        if not segment.feasible:
+            failures.append(f"step {segment.step} path of {segment.arm}: path NLP infeasible "
+                            f"({segment.violations[0][0] if segment.violations else 'no solution'})")
+        for k, q in enumerate(segment.waypoints[1:-1], start=1):
+            poses_to_check.append((f"step {segment.step} path waypoint {k}", "path waypoints (mesh clearance)",
+                                   {**at_step[segment.step], segment.arm: q}))
+            model = arms[segment.arm].model
+            if np.any(q < model.lowerPositionLimit - 1e-9) or np.any(q > model.upperPositionLimit + 1e-9):
+                failures.append(f"step {segment.step} path waypoint {k}: outside the joint limits")
     smallest = np.inf
-    keyframe_steps = sorted({s for s, _ in solution.configurations})
-    for step in keyframe_steps:
-        clearances = keyframe_clearances(problem.arms, at_step[step], problem.boxes, problem.cylinders,
-                                         ignore=ignore)
-        worst = min_clearance(clearances)
-        checks["keyframes (mesh clearance)"] += 1
+    for where, kind, configurations in poses_to_check:
+        worst = min_clearance(keyframe_clearances(problem.arms, configurations, problem.boxes,
+                                                  problem.cylinders, ignore=ignore))
+        checks[kind] += 1
         if worst is None:
             continue
         smallest = min(smallest, worst.distance_m)
         if worst.distance_m < CLEARANCE_TOL_M:
-            failures.append(f"step {step}: {worst.arm} {worst.link} penetrates {worst.obstacle} "
+            failures.append(f"{where}: {worst.arm} {worst.link} penetrates {worst.obstacle} "
                             f"by {-worst.distance_m * 1000:.1f} mm")
     return Verification(not failures, tuple(failures), checks, float(smallest))

@@ -47,15 +47,18 @@ def collision_rows(problem, functions: dict, q_by_arm: dict, acting) -> list[tup
 
 
 def _sphere_pair_rows(f, fo, a_all: ca.SX, b_all: ca.SX) -> ca.SX:
-    """Squared centre distance minus squared radius sum for every sphere pair of two arms
-    (hands and fingers left out: they meet at shared objects by design)."""
-    ia, ib = np.flatnonzero(f.sphere_arm_mask), np.flatnonzero(fo.sphere_arm_mask)
-    a, b = a_all[:, ia.tolist()], b_all[:, ib.tolist()]
-    gaps = []
-    for k, i in enumerate(ia):
-        d2 = ca.sum1((b - ca.repmat(a[:, k], 1, b.shape[1])) ** 2)
-        gaps.append(d2.T - (f.sphere_radii[i] + fo.sphere_radii[ib] + SPHERE_CLEARANCE_M) ** 2)
-    return ca.vertcat(*gaps)
+    """Squared centre distance minus squared radius sum for the sphere pairs of two arms,
+    except hand-or-finger against hand-or-finger (hands meet at shared objects by design)."""
+    hand_a, hand_b = f.sphere_hand_mask, fo.sphere_hand_mask
+    rows = []
+    for i in range(a_all.shape[1]):
+        js = [j for j in range(b_all.shape[1]) if not (hand_a[i] and hand_b[j])]
+        if not js:
+            continue
+        b = b_all[:, js]
+        d2 = ca.sum1((b - ca.repmat(a_all[:, i], 1, len(js))) ** 2)
+        rows.append(d2.T - (f.sphere_radii[i] + fo.sphere_radii[js] + SPHERE_CLEARANCE_M) ** 2)
+    return ca.vertcat(*rows)
 
 
 def sphere_box_rows(centers_world: ca.SX, radii_m: np.ndarray, box) -> ca.SX:

@@ -79,9 +79,9 @@ class ArmFunctions:
             else None
         self.sphere_radii = np.array(radii)
         self.sphere_table_mask = np.array(on_table, dtype=bool)
-        self.sphere_arm_mask = np.array(between_arms, dtype=bool)
-        """Spheres checked against the other arm: not the hand and fingers, which meet the
-        other arm's at shared objects by design (held bottle, cap)."""
+        self.sphere_hand_mask = ~np.array(between_arms, dtype=bool)
+        """Hand and finger spheres: not checked against the other arm's hand and fingers, which
+        they meet at shared objects by design (held bottle, cap)."""
         self.lower = np.asarray(arm.model.lowerPositionLimit, dtype=float)
         self.upper = np.asarray(arm.model.upperPositionLimit, dtype=float)
 

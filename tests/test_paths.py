@@ -1,0 +1,33 @@
+"""Path NLP: each move's path joins the arm's keyframes, stays within the joint limits, and is
+collision-free for the real meshes (checked by the plan's verification with coal)."""
+
+import numpy as np
+import pytest
+
+from lgp.planner import PlannerConfig, solve
+from problems import bottle
+
+
+@pytest.mark.slow
+def test_paths_join_keyframes_and_are_collision_free():
+    problem = bottle.problem(table_mu=0.2, arms=2)
+    result = solve(problem, PlannerConfig(path_waypoints=6))
+    assert result.found and result.verification.passed, result.verification.failures
+    moves = [s for s in result.steps if s.action.startswith("move")]
+    assert len(result.paths) == len(moves)
+    for segment in result.paths:
+        assert segment.feasible and segment.waypoints.shape == (6, 7)
+        arm = problem.arm(segment.arm)
+        later = [s for s in result.steps if s.index > segment.step and segment.arm in s.configurations]
+        np.testing.assert_array_equal(segment.waypoints[-1], later[0].configurations[segment.arm])
+        earlier = [s for s in result.steps if s.index < segment.step and segment.arm in s.configurations]
+        start = earlier[-1].configurations[segment.arm] if earlier else arm.q_home
+        np.testing.assert_array_equal(segment.waypoints[0], start)
+        assert np.all(segment.waypoints >= arm.model.lowerPositionLimit - 1e-9)
+        assert np.all(segment.waypoints <= arm.model.upperPositionLimit + 1e-9)
+    assert result.verification.checks["path waypoints (mesh clearance)"] == 4 * len(result.paths)
+
+
+def test_paths_can_be_switched_off():
+    result = solve(bottle.problem(table_mu=0.6, arms=1), PlannerConfig(paths=False))
+    assert result.found and result.paths == () and "paths" not in result.times_s
