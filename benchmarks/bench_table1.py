@@ -1,8 +1,9 @@
 """Planning time of each Table I row (bottle scenarios), median of 5 runs.
 
 Planning time is ``solve(problem)``: search, pre-check, building the CasADi functions and NLPs,
-IPOPT, Monte-Carlo scoring. Loading the robot models (URDF, sphere fitting) happens once when
-the problem is built and is reported in its own column.
+IPOPT, Monte-Carlo scoring and verification ("keyframes", with ``paths=False``), and the same
+plus the path NLPs of the chosen plan's moves ("+ paths", the default). Loading the robot
+models (URDF, sphere fitting) happens once when the problem is built: its own column.
 
 Run: python benchmarks/bench_table1.py   (prints one row per scenario)
 """
@@ -17,22 +18,28 @@ PAPER_S = {"GT+SF(T)": 177, "GT+RF": 60, "GT+SF(M)": 142, "GT+VF": 95,
            "A2 GT+SF(M)": 37, "PT+SF(M)": 25, "FT+SF(M)": 63, "TT+SF(M)": 40}
 
 
+def _median_solve_s(problem, config: PlannerConfig, repeats: int):
+    times, result = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        result = solve(problem, config)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), result
+
+
 def main(repeats: int = 5) -> None:
-    print(f"{'scenario':34s} {'strategy':10s} {'steps':>5s} {'solve median [s]':>16s} "
+    print(f"{'scenario':34s} {'strategy':10s} {'steps':>5s} {'keyframes [s]':>13s} {'+ paths [s]':>11s} "
           f"{'paper [s]':>9s} {'model load [s]':>14s}")
     for scenario in (s for s in load_scenarios() if s.domain == "bottle"):
-        times, result = [], None
         t0 = time.perf_counter()
         problem = build_problem(scenario)
         load_s = time.perf_counter() - t0
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            result = solve(problem, PlannerConfig(forbid=scenario.forbid))
-            times.append(time.perf_counter() - t0)
+        keyframes_s, result = _median_solve_s(problem, PlannerConfig(forbid=scenario.forbid, paths=False),
+                                              repeats)
+        with_paths_s, _ = _median_solve_s(problem, PlannerConfig(forbid=scenario.forbid), repeats)
         key = ("A2 " if scenario.name.startswith("A2") and result.strategy == "GT+SF(M)" else "") + result.strategy
-        print(f"{scenario.name:34s} {result.strategy:10s} {len(result.steps):5d} "
-              f"{statistics.median(times):16.3f} {PAPER_S.get(key, float('nan')):9.0f} {load_s:14.3f}",
-              flush=True)
+        print(f"{scenario.name:34s} {result.strategy:10s} {len(result.steps):5d} {keyframes_s:13.3f} "
+              f"{with_paths_s:11.3f} {PAPER_S.get(key, float('nan')):9.0f} {load_s:14.3f}", flush=True)
 
 
 if __name__ == "__main__":

@@ -49,16 +49,15 @@ def collision_rows(problem, functions: dict, q_by_arm: dict, acting) -> list[tup
 def _sphere_pair_rows(f, fo, a_all: ca.SX, b_all: ca.SX) -> ca.SX:
     """Squared centre distance minus squared radius sum for the sphere pairs of two arms,
     except hand-or-finger against hand-or-finger (hands meet at shared objects by design)."""
-    hand_a, hand_b = f.sphere_hand_mask, fo.sphere_hand_mask
-    rows = []
-    for i in range(a_all.shape[1]):
-        js = [j for j in range(b_all.shape[1]) if not (hand_a[i] and hand_b[j])]
-        if not js:
-            continue
-        b = b_all[:, js]
-        d2 = ca.sum1((b - ca.repmat(a_all[:, i], 1, len(js))) ** 2)
-        rows.append(d2.T - (f.sphere_radii[i] + fo.sphere_radii[js] + SPHERE_CLEARANCE_M) ** 2)
-    return ca.vertcat(*rows)
+    na, nb = a_all.shape[1], b_all.shape[1]
+    # column j * na + i pairs sphere i of the first arm with sphere j of the second
+    diff = ca.repmat(a_all, 1, nb) - ca.kron(b_all, ca.DM.ones(1, na))
+    i, j = np.meshgrid(np.arange(na), np.arange(nb))
+    i, j = i.ravel(), j.ravel()
+    keep = ~(f.sphere_hand_mask[i] & fo.sphere_hand_mask[j])
+    columns = np.flatnonzero(keep).tolist()
+    radius_sum = f.sphere_radii[i[keep]] + fo.sphere_radii[j[keep]] + SPHERE_CLEARANCE_M
+    return (ca.sum1(diff[:, columns] ** 2) - ca.DM(radius_sum).T ** 2).T
 
 
 def sphere_box_rows(centers_world: ca.SX, radii_m: np.ndarray, box) -> ca.SX:

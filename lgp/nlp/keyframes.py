@@ -414,29 +414,29 @@ LAZY_ROUNDS = 3
 
 
 def _lazy_rows(nlp: KeyframeNlp):
-    """Each lazy row as (constraint, row index, squared activation threshold) plus a Function."""
+    """All lazy rows stacked (one SX column) and a Function evaluating them, or (None, None)."""
     lazy = [c for c in nlp.constraints if c.lazy]
     if not lazy:
-        return [], None
-    f = ca.Function("lazy", [nlp.x()], [ca.vertcat(*[c.expr for c in lazy])])
-    rows = [(c, k) for c in lazy for k in range(c.expr.numel())]
-    return rows, f
+        return None, None
+    rows = ca.vertcat(*[c.expr for c in lazy])
+    return rows, ca.Function("lazy", [nlp.x()], [rows])
 
 
-def _close_rows(lazy_rows, lazy_f, x_value, active) -> list:
-    """Lazy rows not yet active whose value at ``x_value`` is below ``LAZY_ACTIVATION_M2``."""
+def _close_rows(lazy_f, x_value, active: list[int]) -> list[int]:
+    """Indices of lazy rows not yet active whose value at ``x_value`` is below
+    ``LAZY_ACTIVATION_M2``."""
     if lazy_f is None:
         return []
     values = np.array(lazy_f(x_value)).ravel()
-    return [row for row, v in zip(lazy_rows, values, strict=True)
-            if v < LAZY_ACTIVATION_M2 and row not in active]
+    close = np.flatnonzero(values < LAZY_ACTIVATION_M2)
+    return sorted(set(close.tolist()) - set(active))
 
 
-def _solve_once(nlp: KeyframeNlp, active_rows, guess, lbx, ubx):
+def _solve_once(nlp: KeyframeNlp, lazy_rows, active_rows: list[int], guess, lbx, ubx):
     eager = [c for c in nlp.constraints if not c.lazy]
     g, lo, hi = _rows(eager)
     if active_rows:
-        g = ca.vertcat(g, *[c.expr[k] for c, k in active_rows])
+        g = ca.vertcat(g, lazy_rows[active_rows])
         lo = np.concatenate([lo, np.zeros(len(active_rows))])
         hi = np.concatenate([hi, np.full(len(active_rows), np.inf)])
     solver = ca.nlpsol("keyframes", "ipopt", {"x": nlp.x(), "f": nlp.cost, "g": g}, IPOPT_OPTIONS)
@@ -470,13 +470,13 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0) -> KeyframeSolution:
         if not nlp.violations(guess):  # the step-wise solution already satisfies everything
             best = (True, -float(_cost_function(nlp)(guess)), guess, [])
             break
-        active: list = _close_rows(lazy_rows, lazy_f, guess, [])
+        active: list[int] = _close_rows(lazy_f, guess, [])
         try:
             for _ in range(LAZY_ROUNDS + 1):
-                xv, objective = _solve_once(nlp, active, guess, lbx, ubx)
+                xv, objective = _solve_once(nlp, lazy_rows, active, guess, lbx, ubx)
                 if lazy_f is None:
                     break
-                close = _close_rows(lazy_rows, lazy_f, xv, active)
+                close = _close_rows(lazy_f, xv, active)
                 if not close:
                     break
                 active += close
