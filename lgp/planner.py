@@ -42,7 +42,7 @@ class PlannerConfig:
     nlp_starts: int = 3               # IPOPT starts per skeleton, >= 1
     nlp_tries_per_strategy: int = 2   # skeletons of one strategy sent to the NLP before giving up, >= 1
     paths: bool = True                # plan collision-free joint paths for the chosen plan's moves
-    path_waypoints: int = 8           # configurations per path, ends included, >= 2
+    path_waypoints: int = 6           # configurations per path, ends included, >= 2
     forbid: frozenset = frozenset()   # action names or strategy tags never used
     allow: frozenset | None = None    # if given, only these action names or tags are used
     perturbations: PerturbationSizes = field(default_factory=PerturbationSizes)

@@ -48,7 +48,7 @@ def arm_timeline(problem: Problem, skeleton: Skeleton, configurations: dict) -> 
 
 
 def plan_paths(problem: Problem, skeleton: Skeleton, functions: dict, configurations: dict,
-               waypoints: int = 8, seed: int = 0) -> tuple[PathSegment, ...]:
+               waypoints: int = 6, seed: int = 0) -> tuple[PathSegment, ...]:
     """Solve one path NLP per move step (see the module docstring)."""
     timeline = arm_timeline(problem, skeleton, configurations)
     segments = []
