@@ -112,6 +112,8 @@ class PlanResult:
     probability: float
     records: tuple[SkeletonRecord, ...]
     times_s: dict
+    """Seconds per phase: setup, search+precheck, nlp, robustness, paths, verify; total is all
+    of solve()."""
     reason: str = ""
     verification: Verification | None = None
     """Independent re-check of the chosen plan (Pinocchio FK, joint limits, numpy margins,
@@ -195,8 +197,8 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         key = (cost, len(skeleton))
         if best is None or key < (best[2], len(best[1])):
             best = (strategy, skeleton, cost, probability, steps, nlp, solution)
-    times["total"] = time.perf_counter() - t_start
     if best is None:
+        times["total"] = time.perf_counter() - t_start
         reason = f"no skeleton up to {config.max_length} steps is feasible"
         return PlanResult(False, "", (), math.inf, 0.0, tuple(records), times, reason)
     strategy, skeleton, cost, probability, steps, nlp, solution = best
@@ -209,6 +211,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
     t_verify = time.perf_counter()
     verification = verify(problem, nlp, solution, {s.index: s.margins for s in steps if s.margins}, paths=paths)
     times["verify"] = time.perf_counter() - t_verify
+    times["total"] = time.perf_counter() - t_start
     if not verification.passed:
         log.warning("plan %s failed verification: %s", strategy, "; ".join(verification.failures))
     return PlanResult(True, strategy, steps, cost, probability, tuple(records), times,
