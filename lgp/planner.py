@@ -38,7 +38,7 @@ class PlannerConfig:
     robust: bool = False              # choose force parameters by Monte-Carlo cost, not margin
     max_length: int = 9               # longest skeleton [steps], >= 1
     time_budget_s: float = 60.0       # wall-clock budget for the search [s], > 0
-    seed: int = 0                     # seeds NLP multi-starts and Monte-Carlo samples
+    seed: int = 0                     # seeds NLP multi-starts and Monte-Carlo samples (overrides perturbations.seed)
     nlp_starts: int = 3               # IPOPT starts per skeleton, >= 1
     nlp_tries_per_strategy: int = 2   # skeletons of one strategy sent to the NLP before giving up, >= 1
     paths: bool = True                # plan collision-free joint paths for the chosen plan's moves
