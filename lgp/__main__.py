@@ -63,6 +63,8 @@ def _summary(result: PlanResult) -> str:
         lines.append(("verified" if v.passed else "VERIFICATION FAILED") + f" ({checked}; smallest mesh "
                      f"clearance {v.min_clearance_m * 1000:.1f} mm)")
         lines += [f"  {failure}" for failure in v.failures]
+    if result.replay is not None:
+        lines.append(_replay_summary(result.replay))
     lines.append("times [s]: " + ", ".join(f"{k} {v:.3f}" for k, v in result.times_s.items()))
     seen = set()
     lines.append("other strategies:")
@@ -71,6 +73,18 @@ def _summary(result: PlanResult) -> str:
             continue
         seen.add(record.strategy)
         lines.append(f"  {record.strategy} ({len(record.actions)} steps): {record.outcome}: {record.reason}")
+    return "\n".join(lines)
+
+
+def _replay_summary(replay) -> str:
+    lines = ["replay " + ("passed" if replay.passed else f"FAILED: {replay.first_violation}")]
+    for s in replay.steps:
+        if s.kind == "move":
+            lines.append(f"  {s.step + 1}. {s.action}: tracking error {s.max_tracking_error_rad * 1000:.1f} mrad")
+        elif s.kind == "forceful":
+            worst = min(s.min_margins.items(), key=lambda kv: kv[1]) if s.min_margins else ("-", float("nan"))
+            lines.append(f"  {s.step + 1}. {s.action}: wrench {'reached' if s.wrench_reached_ok else 'NOT reached'}, "
+                         f"max torque {s.max_torque_ratio:.2f} x limit, smallest margin {worst[1]:.3f} ({worst[0]})")
     return "\n".join(lines)
 
 
@@ -90,6 +104,15 @@ def _to_json(result: PlanResult) -> dict:
                    "margins": s.margins, "wrenches_n_nm": {k: clean(w) for k, w in s.wrenches.items()},
                    "probability": s.probability, "cost": clean(s.cost)}
                   for s in result.steps],
+        "replay": None if result.replay is None else {
+            "passed": result.replay.passed, "first_violation": result.replay.first_violation,
+            "steps": [{"step": s.step, "action": s.action, "kind": s.kind, "duration_s": s.duration_s,
+                       "max_tracking_error_rad": s.max_tracking_error_rad,
+                       "wrench_planned": clean(s.wrench_planned) if s.wrench_planned is not None else None,
+                       "wrench_reached": clean(s.wrench_reached) if s.wrench_reached is not None else None,
+                       "wrench_reached_ok": s.wrench_reached_ok, "min_margins": s.min_margins,
+                       "max_torque_ratio": s.max_torque_ratio, "first_violation": s.first_violation}
+                      for s in result.replay.steps]},
         "skeletons": [{"strategy": r.strategy, "actions": list(r.actions), "outcome": r.outcome,
                        "reason": r.reason, "cost": clean(r.cost), "time_s": r.time_s} for r in result.records],
     }
@@ -218,6 +241,7 @@ def main(argv=None) -> int:
     p.add_argument("--forbid", default="", help="comma-separated action names or strategy tags")
     p.add_argument("--max-length", type=int, default=9)
     p.add_argument("--time-budget", type=float, default=60.0, help="[s]")
+    p.add_argument("--no-replay", action="store_true", help="skip the dynamic replay of the plan")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, help="directory for plan.json and keyframes.png")
     p.add_argument("-v", "--verbose", action="store_true")
@@ -234,7 +258,8 @@ def main(argv=None) -> int:
         problem, forbid = _problem(args)
         forbid = forbid | {s.strip() for s in args.forbid.split(",") if s.strip()}
         config = PlannerConfig(mode=args.mode, robust=args.robust, max_length=args.max_length,
-                               time_budget_s=args.time_budget, seed=args.seed, forbid=frozenset(forbid))
+                               time_budget_s=args.time_budget, seed=args.seed, forbid=frozenset(forbid),
+                               replay=not args.no_replay)
         print(f"planning {problem.name}: {problem.description}", flush=True)
         result = solve(problem, config)
     except LgpError as err:

@@ -70,21 +70,36 @@ class ChainJoint:
 
 @dataclass(frozen=True)
 class Chain:
-    """An ordered forceful kinematic chain with the wrench its first body receives."""
+    """An ordered forceful kinematic chain with the wrench its first body receives.
+
+    ``driven_by`` names the arm whose exerted wrench feeds this chain, with ``drive_sign``
+    +1 (the arm's own chain) or -1 (a chain holding the body the arm pushes on): a deviation
+    of that arm's exerted wrench from the plan enters the chain as ``drive_sign`` times the
+    deviation (used by the replay).
+    """
 
     name: str
     wrench: WrenchFn
     joints: tuple[ChainJoint, ...]
     loads: tuple[Load, ...] = ()
+    driven_by: str | None = None
+    drive_sign: float = 1.0
 
-    def joint_wrenches(self, values: Values, with_kinematics: bool = True) -> dict[str, object]:
-        """The wrench each joint transmits, in that joint's frame [N, N·m]."""
+    def joint_wrenches(self, values: Values, with_kinematics: bool = True,
+                       wrench_offset=None) -> dict[str, object]:
+        """The wrench each joint transmits, in that joint's frame [N, N·m].
+
+        ``wrench_offset`` (task frame, numpy ``(..., 6)``) is added to the chain's wrench.
+        """
         out = {}
+        chain_wrench = self.wrench(values)
+        if wrench_offset is not None:
+            chain_wrench = chain_wrench + wrench_offset
         for index, joint in enumerate(self.joints):
             if joint.needs_kinematics and not with_kinematics:
                 continue
             T_joint_task = spatial.inverse(joint.frame(values))
-            total = spatial.transform_wrench(T_joint_task, self.wrench(values))
+            total = spatial.transform_wrench(T_joint_task, chain_wrench)
             for load in self.loads:
                 if load.from_joint <= index:
                     T_joint_load = spatial.compose(T_joint_task, load.frame(values))
@@ -92,9 +107,9 @@ class Chain:
             out[joint.label] = total
         return out
 
-    def margins(self, values: Values, with_kinematics: bool = True) -> dict[str, object]:
+    def margins(self, values: Values, with_kinematics: bool = True, wrench_offset=None) -> dict[str, object]:
         """Signed margin of every joint, keyed ``"<chain>: <joint label>"``."""
-        wrenches = self.joint_wrenches(values, with_kinematics)
+        wrenches = self.joint_wrenches(values, with_kinematics, wrench_offset)
         return {f"{self.name}: {joint.label}": joint.margin(values, wrenches[joint.label])
                 for joint in self.joints if joint.label in wrenches}
 

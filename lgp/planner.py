@@ -24,6 +24,7 @@ from lgp.nlp import keyframes
 from lgp.nlp.paths import PathSegment, plan_paths
 from lgp.precheck import check_action
 from lgp.problem import Problem
+from lgp.replay import Replay, ReplayConfig, replay_plan
 from lgp.robustness import ParamKind, PerturbationSizes
 from lgp.verify import Verification, verify
 
@@ -43,6 +44,8 @@ class PlannerConfig:
     nlp_tries_per_strategy: int = 2   # skeletons of one strategy sent to the NLP before giving up, >= 1
     paths: bool = True                # plan collision-free joint paths for the chosen plan's moves
     path_waypoints: int = 6           # configurations per path, ends included, >= 2
+    replay: bool = False              # replay the chosen plan with forward dynamics (lgp.replay)
+    replay_config: ReplayConfig = field(default_factory=ReplayConfig)
     forbid: frozenset = frozenset()   # action names or strategy tags never used
     allow: frozenset | None = None    # if given, only these action names or tags are used
     perturbations: PerturbationSizes = field(default_factory=PerturbationSizes)
@@ -121,6 +124,8 @@ class PlanResult:
     returned, flagged here."""
     paths: tuple[PathSegment, ...] = ()
     """Joint-space paths of the chosen plan's moves (empty with ``PlannerConfig.paths=False``)."""
+    replay: Replay | None = None
+    """Dynamic replay of the chosen plan (``PlannerConfig.replay``); a failed one is reported here."""
 
     def why_not(self, strategy: str) -> list[str]:
         """Why each skeleton of ``strategy`` was not chosen, in problem terms."""
@@ -188,7 +193,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
                                           time_s=time.perf_counter() - t_sk))
             continue
         t_rob = time.perf_counter()
-        steps, cost, probability = _score(problem, skeleton, nlp, solution, choices, config)
+        steps, cost, probability, step_values = _score(problem, skeleton, nlp, solution, choices, config)
         times["robustness"] += time.perf_counter() - t_rob
         solved_signatures.add(signature)
         records.append(SkeletonRecord(strategy, skeleton.names, "solved",
@@ -196,12 +201,12 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
                                       time.perf_counter() - t_sk))
         key = (cost, len(skeleton))
         if best is None or key < (best[2], len(best[1])):
-            best = (strategy, skeleton, cost, probability, steps, nlp, solution)
+            best = (strategy, skeleton, cost, probability, steps, nlp, solution, step_values)
     if best is None:
         times["total"] = time.perf_counter() - t_start
         reason = f"no skeleton up to {config.max_length} steps is feasible"
         return PlanResult(False, "", (), math.inf, 0.0, tuple(records), times, reason)
-    strategy, skeleton, cost, probability, steps, nlp, solution = best
+    strategy, skeleton, cost, probability, steps, nlp, solution, step_values = best
     paths: tuple[PathSegment, ...] = ()
     if config.paths:
         t_paths = time.perf_counter()
@@ -211,11 +216,18 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
     t_verify = time.perf_counter()
     verification = verify(problem, nlp, solution, {s.index: s.margins for s in steps if s.margins}, paths=paths)
     times["verify"] = time.perf_counter() - t_verify
+    replayed = None
+    if config.replay:
+        t_replay = time.perf_counter()
+        replayed = replay_plan(problem, skeleton, steps, paths, step_values, config.replay_config)
+        times["replay"] = time.perf_counter() - t_replay
     times["total"] = time.perf_counter() - t_start
     if not verification.passed:
         log.warning("plan %s failed verification: %s", strategy, "; ".join(verification.failures))
+    if replayed is not None and not replayed.passed:
+        log.warning("plan %s failed its replay: %s", strategy, replayed.first_violation)
     return PlanResult(True, strategy, steps, cost, probability, tuple(records), times,
-                      verification=verification, paths=paths)
+                      verification=verification, paths=paths, replay=replayed)
 
 
 def _signature(skeleton: Skeleton, arm_names: frozenset) -> tuple:
@@ -300,7 +312,7 @@ def _score(problem, skeleton, nlp, solution, choices, config):
     """Steps with nominal margins and the Monte-Carlo cost of every forceful action."""
     import casadi as ca
 
-    steps, total_cost, total_probability = [], 0.0, 1.0
+    steps, total_cost, total_probability, step_values = [], 0.0, 1.0, {}
     x = nlp.x()
     for step, (act, state) in enumerate(zip(skeleton.actions, skeleton.states, strict=False)):
         sem = problem.semantics(act, state)
@@ -316,6 +328,7 @@ def _score(problem, skeleton, nlp, solution, choices, config):
                        for k, v in zip(keys, f(solution.x), strict=True)}
             values = {**{k: v for k, v in symbolic.items() if k not in numeric}, **numeric, **params}
             values = {k: (np.array(v) if isinstance(v, ca.DM) else v) for k, v in values.items()}
+            step_values[step] = values
             for chain in sem.chains:
                 margins.update({k: float(np.min(v)) for k, v in chain.margins(values).items()})
                 wrenches.update({f"{chain.name}: {k}": np.asarray(w, dtype=float).ravel()
@@ -328,4 +341,4 @@ def _score(problem, skeleton, nlp, solution, choices, config):
                  for obj, T in nlp.step_object_poses.get(step, {}).items()}
         steps.append(Step(step, act.label, params, configs, margins, wrenches=wrenches, object_poses=poses,
                           probability=probability, cost=cost))
-    return tuple(steps), total_cost, total_probability
+    return tuple(steps), total_cost, total_probability, step_values

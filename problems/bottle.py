@@ -299,8 +299,8 @@ class _Semantics:
         physical = physical_values(p)
         if act.name in TWISTS:
             arm, _, fixture = act.args
-            chains = (_twist_chain(act.name, arm, p, self.effort[arm]),
-                      _fixture_chain(fixture, p, self.effort.get(fixture)))
+            chains = (replace(_twist_chain(act.name, arm, p, self.effort[arm]), driven_by=arm),
+                      replace(_fixture_chain(fixture, p, self.effort.get(fixture)), driven_by=arm, drive_sign=-1.0))
             params = (ContinuousParam("f_extra", 0.0, p.f_extra_max_n, 0.5 * p.f_extra_max_n, "N"),
                       ContinuousParam("grasp_yaw", -np.pi, np.pi, 0.0, "rad", affects_force=False),
                       ContinuousParam("fixture_yaw", -np.pi, np.pi, 0.0, "rad", affects_force=False))

@@ -549,8 +549,9 @@ class _Semantics:
             arm, _, fixture = act.args
             is_weight = fixture.startswith("weight")
             physical = physical_values(p, self._mass(fixture) if is_weight else 0.0)
-            chains = (twist_chain(act.name, arm, p, self.effort[arm]),
-                      fixture_chain(act.name, fixture, p, self.effort.get(fixture)))
+            chains = (replace(twist_chain(act.name, arm, p, self.effort[arm]), driven_by=arm),
+                      replace(fixture_chain(act.name, fixture, p, self.effort.get(fixture)), driven_by=arm,
+                              drive_sign=-1.0))
             params = (yaw,) if act.name == "finger_twist_nut" else ()
             if is_weight:
                 lo, hi = weight_position_bounds(p)
