@@ -69,12 +69,13 @@ def verify(problem, nlp, solution, step_margins: dict, ignore=None, paths=()) ->
     def numeric(expr):
         return np.array(ca.Function("v", [x], [expr])(solution.x))
 
-    for step, arm_name, name, T_target in nlp.gripper_targets:
+    for step, arm_name, name, T_target, either_sign in nlp.gripper_targets:
         T_pin = _tcp_pinocchio(arms[arm_name], at_step[step][arm_name])
         T_goal = numeric(T_target)
         checks["gripper poses"] += 1
         dp = np.abs(T_pin[:3, 3] - T_goal[:3, 3]).max()
-        dr = np.abs(T_pin[:3, 1:3] - T_goal[:3, 1:3]).max()
+        closing = np.sign(T_pin[:3, 1] @ T_goal[:3, 1]) if either_sign else 1.0
+        dr = max(np.abs(T_pin[:3, 2] - T_goal[:3, 2]).max(), np.abs(T_pin[:3, 1] - closing * T_goal[:3, 1]).max())
         if dp > POSITION_TOL_M or dr > AXIS_TOL:
             failures.append(f"step {step} {name}: Pinocchio TCP off by {dp:.2e} m, axes by {dr:.2e}")
 

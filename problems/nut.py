@@ -575,25 +575,6 @@ class _Semantics:
 
 
 # ----------------------------------------------------------------------------- keyframes
-def _axis_grasp(ctx, name: str, T_actual, T_target, either_closing_sign: bool = False) -> None:
-    """Gripper pose equals a grasp pose: position, approach axis (z) and closing axis (y) line.
-
-    Like ``StepContext.pose_equal``; with ``either_closing_sign`` the closing axis may point
-    either way along the target's (a parallel-jaw grasp of a symmetric handle is the same
-    grasp turned by pi about the approach axis), so the arm picks the wrist turn it reaches.
-    """
-    if not either_closing_sign:
-        ctx.pose_equal(name, T_actual, T_target)
-        return
-    import casadi as ca
-
-    ctx.equal(f"{name} position", T_actual[:3, 3] - T_target[:3, 3])
-    x_t, y_t, z_t = T_target[:3, 0], T_target[:3, 1], T_target[:3, 2]
-    y, z = T_actual[:3, 1], T_actual[:3, 2]
-    ctx.equal(f"{name} orientation", ca.vertcat(ca.dot(z, x_t), ca.dot(z, y_t), ca.dot(y, x_t)))
-    ctx.at_least(f"{name} orientation branch", ca.dot(z, z_t), 0.0)
-
-
 def _weight_in_beam(ctx, weight: str, T_world_beam: np.ndarray):
     """T_beam_weight of ``weight`` at this step (symbolic)."""
     return spatial.compose(spatial.inverse(T_world_beam), ctx.object_pose(weight))
@@ -621,7 +602,7 @@ def _keyframe(act: GroundAction, p: NutParams, scene: dict):
         if obj == "spanner":
             def build(ctx):
                 target = spatial.compose(ctx.object_pose("spanner"), T_spanner_grasp)
-                _axis_grasp(ctx, "grasp spanner handle", ctx.tcp_pose(arm), target, either_closing_sign=True)
+                ctx.gripper_at("grasp spanner handle", arm, target, either_closing_sign=True)
                 ctx.attach("spanner", arm)
             return build
 
@@ -667,7 +648,7 @@ def _keyframe(act: GroundAction, p: NutParams, scene: dict):
         T_target = spatial.compose(T_world_nut, fixture_tcp_in_nut(p))
 
         def build(ctx):
-            _axis_grasp(ctx, "grasp beam handle", ctx.tcp_pose(arm), T_target, either_closing_sign=True)
+            ctx.gripper_at("grasp beam handle", arm, T_target, either_closing_sign=True)
         return build
     if act.name in TWISTS:
         fixture = act.args[2]

@@ -130,11 +130,21 @@ class StepContext:
     def at_least(self, name: str, expr, lower=0.0) -> None:
         self._nlp.add(self.step, self.action, name, ca.vec(ca.SX(expr)), lower, ca.inf)
 
-    def gripper_at(self, name: str, arm: str, T_target) -> None:
+    def gripper_at(self, name: str, arm: str, T_target, either_closing_sign: bool = False) -> None:
         """``arm``'s TCP at ``T_target`` (recorded, so the plan's verification can check the
-        pose with Pinocchio's forward kinematics)."""
-        self._nlp.gripper_targets.append((self.step, arm, name, T_target))
-        self.pose_equal(name, self.tcp_pose(arm), T_target)
+        pose with Pinocchio's forward kinematics). With ``either_closing_sign`` the closing
+        axis may point either way along the target's (a symmetric handle grasped turned by pi
+        about the approach axis is the same grasp)."""
+        self._nlp.gripper_targets.append((self.step, arm, name, T_target, either_closing_sign))
+        T_actual = self.tcp_pose(arm)
+        if not either_closing_sign:
+            self.pose_equal(name, T_actual, T_target)
+            return
+        self.equal(f"{name} position", T_actual[:3, 3] - T_target[:3, 3])
+        x_t, y_t, z_t = T_target[:3, 0], T_target[:3, 1], T_target[:3, 2]
+        y, z = T_actual[:3, 1], T_actual[:3, 2]
+        self.equal(f"{name} orientation", ca.vertcat(ca.dot(z, x_t), ca.dot(z, y_t), ca.dot(y, x_t)))
+        self.at_least(f"{name} orientation branch", ca.dot(z, z_t), 0.0)
 
     def pose_equal(self, name: str, T_actual, T_target) -> None:
         """Position and orientation equal: the approach (z) and closing (y) axes coincide.
@@ -165,7 +175,7 @@ class KeyframeNlp:
     keyframes: list = field(default_factory=list)   # (step, arm, variable name)
     task_frames: dict = field(default_factory=dict)  # step -> T_world_task
     chain_values: dict = field(default_factory=dict)  # step -> symbolic values the chains read
-    gripper_targets: list = field(default_factory=list)  # (step, arm, name, T_world_target)
+    gripper_targets: list = field(default_factory=list)  # (step, arm, name, T_world_target, either sign)
     object_events: list = field(default_factory=list)    # (step, "attach"|"detach", obj, arm, T_world_obj)
     step_object_poses: dict = field(default_factory=dict)  # step -> {obj: T_world_obj after the step}
     cache: dict = field(default_factory=dict, repr=False)  # step -> seeding solver; "g" -> constraint Function
