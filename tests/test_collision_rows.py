@@ -74,10 +74,12 @@ def test_arm_pair_rows_match_a_direct_double_loop():
 
     rng = np.random.default_rng(4)
     a, b = rng.normal(size=(3, 5)), rng.normal(size=(3, 4))
-    fa = SimpleNamespace(sphere_radii=rng.uniform(0.01, 0.1, 5), sphere_hand_mask=np.array([0, 0, 1, 1, 0], bool))
-    fb = SimpleNamespace(sphere_radii=rng.uniform(0.01, 0.1, 4), sphere_hand_mask=np.array([1, 0, 0, 1], bool))
+    fa = SimpleNamespace(sphere_radii=rng.uniform(0.01, 0.1, 5), sphere_hand_mask=np.array([0, 0, 1, 1, 0], bool),
+                         sphere_base_mask=np.array([1, 0, 0, 0, 0], bool))
+    fb = SimpleNamespace(sphere_radii=rng.uniform(0.01, 0.1, 4), sphere_hand_mask=np.array([1, 0, 0, 1], bool),
+                         sphere_base_mask=np.zeros(4, bool))
     rows = np.array(_sphere_pair_rows(fa, fb, ca.DM(a), ca.DM(b))).ravel()
     expected = [np.sum((a[:, i] - b[:, j]) ** 2) - (fa.sphere_radii[i] + fb.sphere_radii[j]) ** 2
                 for j in range(4) for i in range(5)
-                if not (fa.sphere_hand_mask[i] and fb.sphere_hand_mask[j])]
+                if not (fa.sphere_hand_mask[i] and fb.sphere_hand_mask[j]) and not fa.sphere_base_mask[i]]
     assert rows.shape == (len(expected),) and np.abs(rows - expected).max() < EXACT

@@ -68,20 +68,26 @@ class ArmFunctions:
         self.jacobian_local = self.kin.jacobian_function(arm.tcp_frame, "local")
         self.gravity = self.kin.gravity_function()
         joints = self.kin.joint_pose_exprs()
-        centers, radii, on_table, between_arms = [], [], [], []
+        centers, radii, on_table, between_arms, near_base = [], [], [], [], []
         for link in arm.spheres:
             for c, r in zip(link.centers_m, link.radii_m, strict=True):
                 centers.append(spatial.transform_point(joints[link.joint_id], ca.DM(c)))
                 radii.append(float(r))
                 on_table.append(link.joint_id >= 2 and "finger" not in link.link_name)
                 between_arms.append("finger" not in link.link_name and "hand" not in link.link_name)
+                near_base.append(link.joint_id <= 1)
         self.sphere_centers = ca.Function("spheres", [self.kin.q], [ca.horzcat(*centers)]) if centers \
             else None
         self.sphere_radii = np.array(radii)
         self.sphere_table_mask = np.array(on_table, dtype=bool)
         self.sphere_hand_mask = ~np.array(between_arms, dtype=bool)
+        self.sphere_base_mask = np.array(near_base, dtype=bool)
+        """Spheres of the base and first link: they turn in place at the base and are left out
+        of the arm-arm rows (the cell's bases stand far apart; verification checks the meshes)."""
         """Hand and finger spheres: not checked against the other arm's hand and fingers, which
         they meet at shared objects by design (held bottle, cap)."""
+        self.collision_cache: dict[tuple, ca.Function] = {}
+        """Collision-row Functions of this arm, built on first use (see lgp.nlp.collision)."""
         self.lower = np.asarray(arm.model.lowerPositionLimit, dtype=float)
         self.upper = np.asarray(arm.model.upperPositionLimit, dtype=float)
 
