@@ -115,8 +115,8 @@ class PlanResult:
     probability: float
     records: tuple[SkeletonRecord, ...]
     times_s: dict
-    """Seconds per phase: setup, search+precheck, nlp, robustness, paths, verify; total is all
-    of solve()."""
+    """Seconds per phase: setup, search+precheck (enumeration, pre-check and the rest), nlp,
+    robustness, paths, verify, replay; total is all of solve()."""
     reason: str = ""
     verification: Verification | None = None
     """Independent re-check of the chosen plan (Pinocchio FK, joint limits, numpy margins,
@@ -167,7 +167,6 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
             continue
         t_sk = time.perf_counter()
         choices, prune_reason = _force_choices(problem, skeleton, config)
-        times["search+precheck"] += time.perf_counter() - t_sk
         if prune_reason:
             records.append(SkeletonRecord(strategy, skeleton.names, "pruned", prune_reason,
                                           time_s=time.perf_counter() - t_sk))
@@ -203,7 +202,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         if best is None or key < (best[2], len(best[1])):
             best = (strategy, skeleton, cost, probability, steps, nlp, solution, step_values)
     if best is None:
-        times["total"] = time.perf_counter() - t_start
+        _close_times(times, t_start)
         reason = f"no skeleton up to {config.max_length} steps is feasible"
         return PlanResult(False, "", (), math.inf, 0.0, tuple(records), times, reason)
     strategy, skeleton, cost, probability, steps, nlp, solution, step_values = best
@@ -221,13 +220,20 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         t_replay = time.perf_counter()
         replayed = replay_plan(problem, skeleton, steps, paths, step_values, config.replay_config)
         times["replay"] = time.perf_counter() - t_replay
-    times["total"] = time.perf_counter() - t_start
+    _close_times(times, t_start)
     if not verification.passed:
         log.warning("plan %s failed verification: %s", strategy, "; ".join(verification.failures))
     if replayed is not None and not replayed.passed:
         log.warning("plan %s failed its replay: %s", strategy, replayed.first_violation)
     return PlanResult(True, strategy, steps, cost, probability, tuple(records), times,
                       verification=verification, paths=paths, replay=replayed)
+
+
+def _close_times(times: dict, t_start: float) -> None:
+    """Set the total and make "search+precheck" the rest: enumeration, pre-check, bookkeeping."""
+    times["total"] = time.perf_counter() - t_start
+    measured = sum(v for k, v in times.items() if k not in ("total", "search+precheck"))
+    times["search+precheck"] = max(0.0, times["total"] - measured)
 
 
 def _signature(skeleton: Skeleton, arm_names: frozenset) -> tuple:
