@@ -160,3 +160,19 @@ def test_invalid_grip_and_push_inputs_raise():
         ls.grasp_margin(np.zeros(6), MU, RADIUS, -5.0)
     with pytest.raises(ProblemError, match="mu"):
         ls.push_margin(np.zeros(6), -0.5, RADIUS)
+
+
+def test_zero_friction_capacity_agrees_in_sign_between_numpy_and_casadi():
+    import casadi as ca
+
+    from lgp.mechanics.limit_surface import patch_margin, push_margin
+
+    w = ca.SX.sym("w", 6)
+    f_patch = ca.Function("p", [w], [patch_margin(w, 0.0, 0.02, 10.0)])
+    f_push = ca.Function("q", [w], [push_margin(w, 0.0, 0.02)])
+    pure_push = np.array([0.0, 0.0, 10.0, 0.0, 0.0, 0.0])      # no friction load: holds
+    twisted = np.array([0.0, 0.0, 10.0, 0.0, 0.0, 0.1])        # any load with mu = 0: slips
+    assert float(patch_margin(pure_push, 0.0, 0.02, 10.0)) == 1.0 == float(f_patch(pure_push))
+    assert float(push_margin(pure_push, 0.0, 0.02)) == 1.0 == float(f_push(pure_push))
+    assert float(push_margin(twisted, 0.0, 0.02)) == -np.inf
+    assert np.isfinite(float(f_push(twisted))) and float(f_push(twisted)) < -1e6

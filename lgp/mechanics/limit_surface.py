@@ -43,6 +43,10 @@ K_OVER_RADIUS = 0.6
 DEFAULT_FORCE_SCALE_N = 10.0
 """Reference force [N] dividing the smooth NLP constraint forms so they are O(1)."""
 
+CAPACITY2_FLOOR = 1e-12
+"""[N²] or [N²·m²]: below this squared friction capacity a CasADi margin is 1 without load and
+hugely negative with any (the numpy form gives exactly 1 and -inf)."""
+
 PUSH_MARGIN_WHEN_SEPARATING = -1.0
 """Margin of a push contact that does not press (N <= 0): ``-1 + N / (1 N)`` (always <= -1)."""
 
@@ -88,9 +92,12 @@ def _friction_load(wrench, radius_m):
 
 
 def _margin_from_load(load, capacity):
-    """``1 - load / capacity²``; numpy: -inf for zero capacity with load, 1 for no load."""
+    """``1 - load / capacity²``: -inf for zero capacity with load, 1 for no load (numpy); the
+    CasADi form agrees in sign and stays finite (capacity² floored at ``CAPACITY2_FLOOR``)."""
     if is_symbolic(load, capacity):
-        return 1.0 - load / capacity**2
+        cap2 = capacity**2
+        return ca.if_else(cap2 > CAPACITY2_FLOOR, 1.0 - load / ca.fmax(cap2, CAPACITY2_FLOOR),
+                          ca.if_else(load > 0.0, 1.0 - load / CAPACITY2_FLOOR, 1.0))
     load, capacity = np.broadcast_arrays(np.asarray(load, float), np.asarray(capacity, float))
     cap2 = capacity**2
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -148,7 +155,7 @@ def push_margin(wrench_contact, mu, radius_m):
     load = _friction_load(wrench_contact, radius_m)
     if is_symbolic(wrench_contact, mu, radius_m):
         safe_n = ca.if_else(normal > 0.0, normal, 1.0)
-        return ca.if_else(normal > 0.0, 1.0 - load / (mu * safe_n) ** 2,
+        return ca.if_else(normal > 0.0, _margin_from_load(load, mu * safe_n),
                           PUSH_MARGIN_WHEN_SEPARATING + normal)
     pressing = normal > 0.0
     stuck = _margin_from_load(load, mu * np.where(pressing, normal, 1.0))

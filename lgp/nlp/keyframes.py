@@ -219,7 +219,8 @@ class KeyframeNlp:
         return lo, hi
 
     def violations(self, x_value: np.ndarray) -> list[tuple[str, float]]:
-        """Labelled constraint violations at ``x_value``, largest first (only those > tolerance)."""
+        """Labelled constraint violations at ``x_value``, largest first (those > tolerance, and
+        every row that evaluates to NaN or ±inf, as inf)."""
         if "g" not in self.cache:  # built once, after the NLP is complete
             self.cache["g"] = ca.Function("g", [self.x()], [self.g()])
         g = np.array(self.cache["g"](x_value)).ravel()
@@ -229,6 +230,8 @@ class KeyframeNlp:
             part = g[i:i + n]
             i += n
             v = float(np.max(np.maximum(c.lower - part, part - c.upper)))
+            if not np.all(np.isfinite(part)):
+                v = np.inf   # a NaN or infinite row is never satisfied
             if v > CONSTRAINT_TOLERANCE:
                 out.append((c.label, v))
         return sorted(out, key=lambda kv: -kv[1])
