@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from lgp import robustness
-from lgp.errors import ConfigError, ModelError
+from lgp.errors import ConfigError, LgpError, ModelError
 from lgp.logic import Skeleton, enumerate_skeletons
 from lgp.nlp import keyframes
 from lgp.nlp.paths import PathSegment, plan_paths
@@ -91,8 +91,9 @@ class SkeletonRecord:
     """What happened to one skeleton.
 
     ``outcome`` is one of: pruned (force pre-check), nlp_infeasible (labelled violations),
-    solved, not_modelled (the domain lacks keyframe constraints for an action), nlp_error
-    (CasADi or IPOPT raised), skipped (time budget or per-strategy NLP limit).
+    solved, robust_infeasible (solved, but Pr[success] = 0 in robust mode: never chosen),
+    not_modelled (the domain lacks keyframe constraints for an action), nlp_error (CasADi or
+    IPOPT raised), skipped (time budget or per-strategy NLP limit).
     """
 
     strategy: str
@@ -195,6 +196,12 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         steps, cost, probability, step_values = _score(problem, skeleton, nlp, solution, choices, config)
         times["robustness"] += time.perf_counter() - t_rob
         solved_signatures.add(signature)
+        if config.robust and math.isinf(cost):
+            never = ", ".join(s.action for s in steps if s.cost is not None and math.isinf(s.cost))
+            records.append(SkeletonRecord(strategy, skeleton.names, "robust_infeasible",
+                                          f"kinematically feasible, but no Monte-Carlo sample of {never} held",
+                                          cost, probability, time.perf_counter() - t_sk))
+            continue
         records.append(SkeletonRecord(strategy, skeleton.names, "solved",
                                       f"cost {cost:.3f}, Pr {probability:.2f}", cost, probability,
                                       time.perf_counter() - t_sk))
@@ -213,12 +220,19 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
                            config.seed)
         times["paths"] = time.perf_counter() - t_paths
     t_verify = time.perf_counter()
-    verification = verify(problem, nlp, solution, {s.index: s.margins for s in steps if s.margins}, paths=paths)
+    try:
+        verification = verify(problem, nlp, solution, {s.index: s.margins for s in steps if s.margins},
+                              paths=paths)
+    except (LgpError, ValueError, RuntimeError) as err:   # reported on the plan, never raised
+        verification = Verification(False, (f"verification could not run: {err}",), {}, float("nan"))
     times["verify"] = time.perf_counter() - t_verify
     replayed = None
     if config.replay:
         t_replay = time.perf_counter()
-        replayed = replay_plan(problem, skeleton, steps, paths, step_values, config.replay_config)
+        try:
+            replayed = replay_plan(problem, skeleton, steps, paths, step_values, config.replay_config)
+        except (LgpError, ValueError, RuntimeError, FloatingPointError) as err:
+            replayed = Replay(False, (), f"replay could not run: {err}")
         times["replay"] = time.perf_counter() - t_replay
     _close_times(times, t_start)
     if not verification.passed:
@@ -323,7 +337,8 @@ def _score(problem, skeleton, nlp, solution, choices, config):
     for step, (act, state) in enumerate(zip(skeleton.actions, skeleton.states, strict=False)):
         sem = problem.semantics(act, state)
         params = dict(choices.get(step, {}))   # fixed force choices, unless the NLP chose them
-        params.update({k[: -len(f"_s{step}")]: v for k, v in solution.params.items() if k.endswith(f"_s{step}")})
+        params.update({keyframes.variable_step(k)[0]: v for k, v in solution.params.items()
+                       if keyframes.variable_step(k)[1] == step})
         configs = {arm: q for (s, arm), q in solution.configurations.items() if s == step}
         margins, wrenches, probability, cost = {}, {}, None, None
         if sem.forceful:

@@ -177,6 +177,13 @@ def replay_step_chains(step: int, action: str, arm, q0, chains, values: dict, w_
     # invariant, but at a vanishing load a push contact reads as separating
     scale = max(float(np.linalg.norm(w_planned_tcp)), 1e-9)
     loaded = np.linalg.norm(wrenches, axis=1) >= LOADED_FRACTION * scale
+    if not np.all(np.isfinite(wrenches)):
+        return StepReplay(step, action, "forceful", float(times[-1]), 0.0, w_planned_tcp, wrenches[-1], False,
+                          {}, float("inf"), "the simulation diverged (non-finite wrench)")
+    if not np.any(loaded):
+        return StepReplay(step, action, "forceful", float(times[-1]), 0.0, w_planned_tcp, wrenches[-1], False,
+                          {}, float(np.max(np.abs(torques) / np.asarray(arm.model.effortLimit))),
+                          f"the exerted wrench never reached {LOADED_FRACTION:.0%} of the plan")
     times, wrenches = times[loaded], wrenches[loaded]
     deviation_task = spatial.transform_wrench(T_task_tcp, wrenches - w_planned_tcp)   # (n, 6)
     min_margins, first = {}, ""

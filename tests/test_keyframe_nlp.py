@@ -61,8 +61,11 @@ def test_feasible_skeleton_solves_and_pinocchio_agrees(high_mu):
     # grasp point at half the cap height below the lid, gripper pointing straight down
     assert np.abs(T_tcp[:3, 3] - (lid - [0, 0, p.cap_height_m / 2])).max() < POSE_TOL
     assert abs(T_tcp[2, 2] + 1.0) < POSE_TOL
-    # joint torques from Pinocchio for the wrench the hand exerts (task + extra push, TCP axes)
-    w_lid = np.array([0, 0, -(p.f_z_n + 20.0), 0, 0, p.t_z_nm])
+    # joint torques from Pinocchio for the wrench the hand exerts (task + extra push, TCP axes);
+    # the NLP's own torque constraints must agree with them being within the limits
+    f_extra = sol.params["f_extra_s1"]            # an NLP variable, started at 20 N
+    assert 0.0 <= f_extra <= p.f_extra_max_n
+    w_lid = np.array([0, 0, -(p.f_z_n + f_extra), 0, 0, p.t_z_nm])
     T_tcp_lid = spatial.inverse(T_tcp) @ spatial.translation(lid)
     w_tcp = pin.SE3(T_tcp_lid).act(pin.Force(w_lid)).vector
     J = pin.computeFrameJacobian(arm.model, data, q, arm.model.getFrameId(arm.tcp_frame), pin.LOCAL)

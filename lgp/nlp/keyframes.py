@@ -341,6 +341,12 @@ class KeyframeSolution:
     solve_time_s: float
 
 
+def variable_step(name: str) -> tuple[str, int]:
+    """(base name, step) of a variable named ``<base>_s<step>`` (``q_arm0_s3`` -> ("q_arm0", 3))."""
+    base, step = name.rsplit("_s", 1)
+    return base, int(step)
+
+
 def _blocks(nlp: KeyframeNlp):
     """(name -> (start, stop, symbol)) of every variable block in x."""
     offsets, i = {}, 0
@@ -364,8 +370,8 @@ SEED_TRIES = 4
 def _seed_solver(nlp: KeyframeNlp, blocks: dict, step: int):
     """IPOPT for one step's own variables, built once per NLP: parameters are the other
     variables and the reference the step stays close to; None if the step has nothing to do."""
-    own = [(a, b, sym) for name, (a, b, sym) in blocks.items() if name.endswith(f"_s{step}")]
-    rest = [(a, b, sym) for name, (a, b, sym) in blocks.items() if not name.endswith(f"_s{step}")]
+    own = [(a, b, sym) for name, (a, b, sym) in blocks.items() if variable_step(name)[1] == step]
+    rest = [(a, b, sym) for name, (a, b, sym) in blocks.items() if variable_step(name)[1] != step]
     cons = [c for c in nlp.constraints if c.step == step and not c.lazy]
     if not own or not cons:
         return None
