@@ -38,7 +38,8 @@ class PlannerConfig:
     mode: str = "first"               # "first" (shortest feasible) or "best" (lowest robust cost)
     robust: bool = False              # choose force parameters by Monte-Carlo cost, not margin
     max_length: int = 9               # longest skeleton [steps], >= 1
-    time_budget_s: float = 60.0       # wall-clock budget for the search [s], > 0
+    time_budget_s: float = 60.0       # wall-clock budget for the search [s], > 0 (the chosen plan's
+                                      # paths, verification and replay run after it)
     seed: int = 0                     # seeds NLP multi-starts and Monte-Carlo samples (overrides perturbations.seed)
     nlp_starts: int = 3               # IPOPT starts per skeleton, >= 1
     nlp_tries_per_strategy: int = 2   # skeletons of one strategy sent to the NLP before giving up, >= 1
@@ -176,7 +177,8 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         try:
             sigmas = _surrogate_sigmas(problem, skeleton, choices, config) if config.robust else None
             nlp = keyframes.build(problem, skeleton, functions, choices, sigmas)
-            solution = keyframes.solve(nlp, starts=config.nlp_starts, seed=config.seed)
+            solution = keyframes.solve(nlp, starts=config.nlp_starts, seed=config.seed,
+                                       deadline=t_start + config.time_budget_s)
         except ModelError as err:
             records.append(SkeletonRecord(strategy, skeleton.names, "not_modelled", str(err)))
             continue

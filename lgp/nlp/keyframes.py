@@ -473,7 +473,7 @@ def _cost_function(nlp: KeyframeNlp) -> ca.Function:
     return ca.Function("cost", [nlp.x()], [nlp.cost])
 
 
-def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0) -> KeyframeSolution:
+def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: float | None = None) -> KeyframeSolution:
     """Solve with IPOPT from ``starts`` seeded initial guesses; keep the best feasible one.
 
     Every start is first improved step by step (``seed_by_steps``); start 0 begins at the
@@ -481,7 +481,8 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0) -> KeyframeSolution:
     constraints involve only its own and earlier variables, so when every step's small NLP
     succeeds and the lazy rows hold, the step-wise point is feasible for the whole NLP and is
     returned as it is; otherwise the whole NLP is solved from it. Arm-arm sphere pairs are
-    added lazily: only the pairs a solution brings close are constrained.
+    added lazily: only the pairs a solution brings close are constrained. Past ``deadline``
+    (a ``time.perf_counter()`` value) no further start or lazy round begins.
     """
     t0 = time.perf_counter()
     lbx, ubx, x0 = nlp.bounds()
@@ -490,6 +491,8 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0) -> KeyframeSolution:
     best = None
     attempt = 0
     for attempt in range(starts):
+        if attempt > 0 and deadline is not None and time.perf_counter() > deadline:
+            break   # the planner's time budget is spent: keep what the earlier starts found
         guess = x0 if attempt == 0 else np.clip(x0 + rng.normal(0.0, 0.6, x0.shape), lbx, ubx)
         guess = seed_by_steps(nlp, guess, warm_start=attempt == 0, seed=seed + attempt)
         if not nlp.violations(guess):  # the step-wise solution already satisfies everything
@@ -497,7 +500,9 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0) -> KeyframeSolution:
             break
         active: list[int] = _close_rows(lazy_f, guess, [])
         try:
-            for _ in range(LAZY_ROUNDS + 1):
+            for round_ in range(LAZY_ROUNDS + 1):
+                if round_ > 0 and deadline is not None and time.perf_counter() > deadline:
+                    break
                 xv, objective = _solve_once(nlp, lazy_rows, active, guess, lbx, ubx)
                 if lazy_f is None:
                     break
