@@ -93,7 +93,7 @@ def _task_wrench(values):
     return np.stack([zero, zero, -down, zero, zero, t_z], axis=-1)
 
 
-def _tcp_in_lid(kind: str, p: BottleParams):
+def _tcp_in_lid(kind: str, p: BottleParams, arm: str = ""):
     """values -> T_lid_tcp for each twist kind (grasp_yaw rotates about the lid axis)."""
     if kind == "grasp_twist":
         return lambda v: common.top_grasp(-p.cap_height_m / 2, v["grasp_yaw"])
@@ -101,8 +101,16 @@ def _tcp_in_lid(kind: str, p: BottleParams):
         return lambda v: common.top_grasp(0.0, v["grasp_yaw"])
     if kind == "palm_twist":
         return lambda v: common.top_grasp(-p.palm_offset_m, v["grasp_yaw"])
-    # tool_twist: the tool hangs below the TCP, its tip on the lid; grasp at the tool's top end
-    return lambda v: common.top_grasp(p.tool_length_m - 0.02, v["grasp_yaw"])
+    # tool_twist: the tool hangs below the TCP, its tip on the lid, grasped at its top end; its
+    # grasp angle was chosen at the pick, so the chains read the arm's actual tool frame
+    return _actual_tcp_or(f"T_task_tcp:{arm}", common.top_grasp(p.tool_length_m - 0.02, 0.0))
+
+
+def _actual_tcp_or(key: str, default):
+    """values -> the arm's actual T_task_tcp when the NLP supplies it (``values[key]``), else
+    ``default`` (force pre-check: the grasped bodies are symmetric about the lid axis, so the
+    margins do not depend on the grasp angle)."""
+    return lambda values: values[key] if key in values else default
 
 
 PUSH_FRAME = spatial.pose_from_rotation_translation(spatial.rotation_x(np.pi), np.zeros(3))
@@ -110,7 +118,7 @@ PUSH_FRAME = spatial.pose_from_rotation_translation(spatial.rotation_x(np.pi), n
 
 
 def _twist_chain(kind: str, arm: str, p: BottleParams, effort: np.ndarray) -> Chain:
-    tcp = _tcp_in_lid(kind, p)
+    tcp = _tcp_in_lid(kind, p, arm)
     push = constant_pose(PUSH_FRAME)
     robot = common.robot_joint(arm, effort)
     if kind == "grasp_twist":
@@ -138,13 +146,16 @@ def _fixture_chain(fixture: str, p: BottleParams, effort: np.ndarray) -> Chain:
         base = constant_pose(spatial.translation(np.array([0.0, 0.0, -lid_height])))
         joint = common.push_joint(f"bottle base on {fixture}", base, f"{fixture}_mu", "base_radius")
         return Chain(f"fixture {fixture}", reaction, (joint,), loads=(weight,))
-    side = lambda v: spatial.compose(  # noqa: E731
-        spatial.translation(np.array([0.0, 0.0, -lid_height])),
-        common.side_grasp(p.bottle_height_m - 0.02, v["fixture_yaw"]))
+    # the vise closes along world y (jaw frame), a side grasp approaching along x; an arm's grasp
+    # frame is its actual tool frame once the NLP has one
+    side = spatial.compose(spatial.translation(np.array([0.0, 0.0, -lid_height])),
+                           common.side_grasp(p.bottle_height_m - 0.02, 0.0))
     if fixture == "vise":
-        joint = common.grasp_joint("vise jaws on bottle", side, "finger_mu", "pad_radius", "vise_grip")
+        joint = common.grasp_joint("vise jaws on bottle", constant_pose(side), "finger_mu", "pad_radius",
+                                   "vise_grip")
         return Chain("fixture vise", reaction, (joint,), loads=(weight,))
-    joints = (common.grasp_joint(f"grasp {fixture} on bottle", side, "finger_mu", "pad_radius", "grip"),
+    joints = (common.grasp_joint(f"grasp {fixture} on bottle", _actual_tcp_or(f"T_task_tcp:{fixture}", side),
+                                 "finger_mu", "pad_radius", "grip"),
               common.robot_joint(fixture, effort))
     return Chain(f"fixture {fixture}", reaction, joints, loads=(weight,))
 
@@ -301,9 +312,9 @@ class _Semantics:
             arm, _, fixture = act.args
             chains = (replace(_twist_chain(act.name, arm, p, self.effort[arm]), driven_by=arm),
                       replace(_fixture_chain(fixture, p, self.effort.get(fixture)), driven_by=arm, drive_sign=-1.0))
-            params = (ContinuousParam("f_extra", 0.0, p.f_extra_max_n, 0.5 * p.f_extra_max_n, "N"),
-                      ContinuousParam("grasp_yaw", -np.pi, np.pi, 0.0, "rad", affects_force=False),
-                      ContinuousParam("fixture_yaw", -np.pi, np.pi, 0.0, "rad", affects_force=False))
+            params = (ContinuousParam("f_extra", 0.0, p.f_extra_max_n, 0.5 * p.f_extra_max_n, "N"),)
+            if act.name != "tool_twist":   # the tool's grasp angle was chosen when it was picked
+                params += (ContinuousParam("grasp_yaw", -np.pi, np.pi, 0.0, "rad", affects_force=False),)
             return ActionSemantics(params=params, chains=chains, physical=physical,
                                    kinds=PERTURBATION_KINDS, arms=(arm,),
                                    keyframe=_keyframe(act, p, self.scene))
@@ -361,12 +372,12 @@ def _keyframe(act: GroundAction, p: BottleParams, scene: dict):
         def build(ctx):
             T_world_lid = spatial.compose(ctx.object_pose("bottle"), lid)
             ctx.set_task_frame(T_world_lid)
-            yaw = {"grasp_yaw": ctx.param("grasp_yaw")}
             if act.name == "tool_twist":
                 T_tool = ctx.object_pose("tool")
                 ctx.equal("tool tip on lid", T_tool[:3, 3] - T_world_lid[:3, 3])
                 ctx.equal("tool upright", T_tool[:2, 2])
             else:
+                yaw = {"grasp_yaw": ctx.param("grasp_yaw")}
                 ctx.gripper_at("hand on cap", arm, spatial.compose(T_world_lid, tcp_in_lid(yaw)))
         return build
     return None
