@@ -52,6 +52,7 @@ class BottleParams:
     vise_grip_force_n: float = 60.0  # authors' code
     f_extra_max_n: float = 40.0    # DESIGN bound on the extra downward force
     tool_mass_kg: float = 0.2      # chosen: a light aluminium pusher
+    cap_mass_kg: float = 0.02      # chosen: a plastic pill-bottle cap
     tool_length_m: float = 0.15    # chosen: long enough to clear the fingers
     palm_offset_m: float = 0.1034  # TCP to palm (hand flange) along the approach: URDF
 
@@ -160,10 +161,27 @@ def _fixture_chain(fixture: str, p: BottleParams, effort: np.ndarray) -> Chain:
     return Chain(f"fixture {fixture}", reaction, joints, loads=(weight,))
 
 
+LIFTED_MASS = {"bottle": "bottle_mass", "tool": "tool_mass", "cap": "cap_mass"}
+"""Objects whose pick is a forceful action (the grasp then carries their weight)."""
+
+
+def _lift_chain(arm: str, obj: str, p: BottleParams, effort: np.ndarray) -> Chain:
+    """Picking ``obj``: the grasp and the arm hold its weight (task frame: the object's own,
+    origin on its axis at its base, or the lid for the cap; z up; the weight acts along the axis)."""
+    grasp = {"bottle": common.side_grasp(p.bottle_height_m - 0.02, 0.0),
+             "tool": common.top_grasp(p.tool_length_m - 0.02, 0.0),
+             "cap": common.top_grasp(-p.cap_height_m / 2, 0.0)}[obj]
+    joints = (common.grasp_joint(f"grasp {arm} on {obj}", _actual_tcp_or(f"T_task_tcp:{arm}", grasp),
+                                 "finger_mu", "pad_radius", "grip"),
+              common.robot_joint(arm, effort))
+    return Chain(f"lift {obj}", lambda v: -gravity_wrench(LIFTED_MASS[obj])(v), joints)
+
+
 def physical_values(p: BottleParams) -> dict[str, float]:
     """Nominal values the chains read, keyed as the chains expect."""
     return {
         "f_z": p.f_z_n, "t_z": p.t_z_nm, "bottle_mass": p.bottle_mass_kg, "tool_mass": p.tool_mass_kg,
+        "cap_mass": p.cap_mass_kg,
         "finger_mu": p.finger_mu, "palm_mu": p.palm_mu, "tool_mu": p.tool_mu,
         "table_mu": p.table_mu, "mat_mu": p.mat_mu,
         "pad_radius": p.finger_pad_radius_m, "fingertip_radius": p.fingertip_radius_m,
@@ -178,7 +196,7 @@ PERTURBATION_KINDS = {
     "tool_mu": "FRICTION", "table_mu": "FRICTION", "mat_mu": "FRICTION",
     "pad_radius": "RADIUS", "fingertip_radius": "RADIUS", "palm_radius": "RADIUS",
     "tool_radius": "RADIUS", "base_radius": "RADIUS", "grip": "GRIP_FORCE", "vise_grip": "GRIP_FORCE",
-    "bottle_mass": "MASS", "tool_mass": "MASS",
+    "bottle_mass": "MASS", "tool_mass": "MASS", "cap_mass": "MASS",
 }
 
 
@@ -321,7 +339,11 @@ class _Semantics:
         if act.name in ("pick", "place", "robot_fixture"):
             grasp = () if act.name == "place" else (
                 ContinuousParam("grasp_yaw", -np.pi, np.pi, 0.0, "rad", affects_force=False),)
-            return ActionSemantics(params=grasp, physical=physical, arms=(act.args[0],),
+            lift = ()
+            if act.name == "pick" and act.args[1] in LIFTED_MASS:
+                lift = (_lift_chain(act.args[0], act.args[1], p, self.effort[act.args[0]]),)
+            return ActionSemantics(params=grasp, chains=lift, physical=physical,
+                                   kinds=PERTURBATION_KINDS if lift else {}, arms=(act.args[0],),
                                    keyframe=_keyframe(act, p, self.scene))
         return ActionSemantics(physical=physical)
 
@@ -345,6 +367,9 @@ def _keyframe(act: GroundAction, p: BottleParams, scene: dict):
 
     if act.name in ("pick", "robot_fixture"):
         def build(ctx):
+            if act.name == "pick" and obj in LIFTED_MASS:   # the lift chain's frame
+                ctx.set_task_frame(spatial.compose(ctx.object_pose("bottle"), lid) if obj == "cap"
+                                   else ctx.object_pose(obj))
             ctx.gripper_at(f"grasp {obj}", arm, grasp_target(ctx, obj))
             if act.name == "pick" and obj != "cap":
                 ctx.attach(obj, arm)

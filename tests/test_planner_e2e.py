@@ -44,3 +44,11 @@ def test_infeasible_twist_reports_every_strategy():
     # rejected by the NLP (joint torques and kinematics), with labelled violations
     assert all((r.outcome == "pruned" and "margin" in r.reason) or
                (r.outcome == "nlp_infeasible" and "step" in r.reason) for r in result.records)
+
+
+@pytest.mark.slow
+def test_frictionless_fingers_cannot_lift_anything():
+    # with finger mu 0 no grasp holds any weight: every skeleton ends in a pick the force check prunes
+    result = solve(bottle.problem(finger_mu=0.0, bottle_on="mat"), PlannerConfig(time_budget_s=60))
+    assert not result.found
+    assert any("lift cap: grasp arm0 on cap margin -inf" in r.reason for r in result.records)

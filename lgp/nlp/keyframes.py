@@ -363,8 +363,9 @@ def _rows(constraints):
     return expr, np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
 
 
-SEED_TRIES = 4
-"""Starts of each step's small NLP (the first from the current guess, then perturbed)."""
+SEED_TRIES = 6
+"""Starts of each step's small NLP: the current guess, the initial guess (arms at home), then
+seeded perturbations of the current guess."""
 
 
 def _seed_solver(nlp: KeyframeNlp, blocks: dict, step: int):
@@ -392,7 +393,7 @@ def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, 
     ``warm_start`` an arm's configuration starts from its previous keyframe's solution."""
     guess = guess.copy()
     rng = np.random.default_rng(seed)
-    lbx, ubx, _ = nlp.bounds()
+    lbx, ubx, home = nlp.bounds()
     blocks = _blocks(nlp)
     previous: dict[str, tuple[int, int]] = {}
     keyframe_blocks = {f"q_{arm}_s{step}": (step, arm) for step, arm, _ in nlp.keyframes}
@@ -411,16 +412,16 @@ def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, 
             continue
         solver, g_value, idx, pidx, lo, hi = entry
         best_x, best_violation = guess[idx], np.inf
-        for attempt in range(SEED_TRIES):
-            start = guess[idx] if attempt == 0 else np.clip(
-                guess[idx] + rng.normal(0.0, 0.8, idx.size), lbx[idx], ubx[idx])
+        starts = [guess[idx], home[idx]] + [np.clip(guess[idx] + rng.normal(0.0, 0.8, idx.size), lbx[idx], ubx[idx])
+                                            for _ in range(SEED_TRIES - 2)]
+        for start in starts:
             params = np.concatenate([guess[pidx], guess[idx]])
             try:
                 out = solver(x0=start, p=params, lbx=lbx[idx], ubx=ubx[idx], lbg=lo, ubg=hi)
             except RuntimeError as err:  # evaluation errors are logged; the next start is tried
                 log.info("seeding step %d failed: %s", step, err)
                 continue
-            xk = np.array(out["x"]).ravel()
+            xk = np.clip(np.array(out["x"]).ravel(), lbx[idx], ubx[idx])
             values = np.array(g_value(xk, params)).ravel()
             violation = float(np.max(np.maximum(lo - values, values - hi), initial=0.0))
             if violation < best_violation:
@@ -504,6 +505,7 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: float | No
                 if round_ > 0 and deadline is not None and time.perf_counter() > deadline:
                     break
                 xv, objective = _solve_once(nlp, lazy_rows, active, guess, lbx, ubx)
+                xv = np.clip(xv, lbx, ubx)   # IPOPT may relax bounds by ~1e-8
                 if lazy_f is None:
                     break
                 close = _close_rows(lazy_f, xv, active)
