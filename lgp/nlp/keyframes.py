@@ -316,7 +316,10 @@ def _add_chain_constraints(nlp: KeyframeNlp, ctx: StepContext, sem, params: dict
         for joint in chain.joints:
             if joint.symbolic and joint.label in wrenches:
                 margin = joint.margin(values, wrenches[joint.label])
-                ctx.at_least(f"{chain.name}: {joint.label} margin", margin, 0.0)
+                # joint-torque rows are lazy: their Hessians (through g(q) and J(q)) are costly and
+                # they rarely bind; the final check covers every row
+                nlp.add(ctx.step, ctx.action, f"{chain.name}: {joint.label} margin", ca.vec(ca.SX(margin)),
+                        0.0, ca.inf, lazy=joint.needs_kinematics)
                 sigma = sigmas.get(f"{chain.name}: {joint.label}")
                 if sigma is not None and sigma > 0.0:
                     nlp.cost += ca.sum1(ca.vec(robustness.surrogate_cost(margin, sigma)))
