@@ -31,3 +31,14 @@ def test_paths_join_keyframes_and_are_collision_free():
 def test_paths_can_be_switched_off():
     result = solve(bottle.problem(table_mu=0.6, arms=1), PlannerConfig(paths=False))
     assert result.found and result.paths == () and "paths" not in result.times_s
+
+
+def test_a_clear_straight_line_is_the_path():
+    # the straight joint-space line minimises the sum of squared steps; when no collision row
+    # binds along it, the path NLP's answer is exactly that line
+    result = solve(bottle.problem(table_mu=0.6, arms=1), PlannerConfig())
+    assert result.found and result.verification.passed
+    for segment in result.paths:
+        line = np.linspace(segment.waypoints[0], segment.waypoints[-1], len(segment.waypoints))
+        steps = np.diff(segment.waypoints, axis=0)
+        assert np.sum(steps ** 2) <= np.sum(np.diff(line, axis=0) ** 2) + 1e-9 or not segment.feasible

@@ -5,7 +5,8 @@ step (its previous keyframe, or home) to its configuration at its next keyframe.
 ``waypoints`` configurations [rad] with both ends fixed; the interior ones are variables within
 the joint limits, kept clear of the table, the scene's boxes and cylinders and the other arms
 (standing at their configurations during the step), at the smallest sum of squared steps.
-It is warm-started by linear interpolation and solved with the keyframe solver. Held objects
+The straight line in joint space is that optimum whenever it is clear, so it is checked first;
+otherwise the NLP is warm-started from it and solved with the keyframe solver. Held objects
 are not collision bodies (a known limitation).
 """
 
@@ -66,8 +67,22 @@ def plan_paths(problem: Problem, skeleton: Skeleton, functions: dict, configurat
     return tuple(segments)
 
 
+def _interpolation_is_clear(problem, functions, arm, others, interior) -> bool:
+    """True if every collision row holds at the linearly interpolated configurations."""
+    fixed = {name: ca.DM(q) for name, q in others.items()}
+    for q in interior:
+        for _, rows, _ in collision.collision_rows(problem, functions, {**fixed, arm: ca.DM(q)}, (arm,)):
+            if np.min(np.array(ca.DM(rows))) < 0.0:
+                return False
+    return True
+
+
 def _solve_segment(problem, skeleton, functions, step, label, arm, start, goal, others, waypoints, seed):
     f = functions[arm]
+    straight = list(np.linspace(start, goal, waypoints))   # exact ends
+    if _interpolation_is_clear(problem, functions, arm, others, straight[1:-1]):
+        # the straight line minimises the sum of squared steps; if it is clear it is the optimum
+        return PathSegment(step, arm, np.stack(straight), True, ())
     nlp = KeyframeNlp(problem, skeleton, functions)
     fixed = {name: ca.DM(q) for name, q in others.items()}
     path = [ca.DM(start)]
