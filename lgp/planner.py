@@ -223,8 +223,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         times["paths"] = time.perf_counter() - t_paths
     t_verify = time.perf_counter()
     try:
-        verification = verify(problem, nlp, solution, {s.index: s.margins for s in steps if s.margins},
-                              paths=paths)
+        verification = verify(problem, nlp, solution, step_values, paths=paths)
     except (LgpError, ValueError, RuntimeError) as err:   # reported on the plan, never raised
         verification = Verification(False, (f"verification could not run: {err}",), {}, float("nan"))
     times["verify"] = time.perf_counter() - t_verify

@@ -6,7 +6,8 @@ with other tools:
 * Pinocchio forward kinematics reproduces every recorded gripper target (grasps, contacts)
   and every object placement (objects carried from pick to place with Pinocchio's poses);
 * every keyframe configuration is within the URDF joint limits;
-* every chain margin, evaluated in numpy at the solution (LP joints included), is >= 0;
+* every chain margin, evaluated in numpy at the solution with Pinocchio's gravity torques,
+  Jacobians and tool poses (LP joints included), is >= 0;
 * coal distances between the arms' real collision meshes and the scene's boxes and cylinders
   (and between the two arms) are >= 0 at every keyframe and every path waypoint.
 """
@@ -49,10 +50,25 @@ def _tcp_pinocchio(arm, q) -> np.ndarray:
     return data.oMf[arm.model.getFrameId(arm.tcp_frame)].homogeneous
 
 
-def verify(problem, nlp, solution, step_margins: dict, ignore=None, paths=()) -> Verification:
-    """Check ``solution`` of ``nlp`` (see the module docstring); ``step_margins`` maps a step
-    to its chain margins (label -> numpy margin) at the solution; ``paths`` are the moves'
-    ``PathSegment``s, whose waypoints get the joint-limit and mesh-clearance checks too."""
+def _pinocchio_values(arm, q, T_world_task) -> dict:
+    """Gravity torques, LOCAL tool-frame Jacobian and tool pose in the task frame of ``arm`` at
+    ``q``, from Pinocchio, keyed as the chains read them."""
+    model, data = arm.model, arm.model.createData()
+    q = np.asarray(q, dtype=float)
+    fid = model.getFrameId(arm.tcp_frame)
+    out = {f"g:{arm.name}": pin.computeGeneralizedGravity(model, data, q),
+           f"J:{arm.name}": pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)}
+    if T_world_task is not None:
+        out[f"T_task_tcp:{arm.name}"] = np.linalg.inv(T_world_task) @ _tcp_pinocchio(arm, q)
+    return out
+
+
+def verify(problem, nlp, solution, step_values: dict, ignore=None, paths=()) -> Verification:
+    """Check ``solution`` of ``nlp`` (see the module docstring). ``step_values[step]`` are the
+    numeric values the step's chains read at the solution; the arms' gravity torques, tool-frame
+    Jacobians and tool poses in them are replaced by Pinocchio's before the chains' numpy margins
+    are evaluated. ``paths`` are the moves' ``PathSegment``s, whose waypoints get the
+    joint-limit and mesh-clearance checks too."""
     arms = {arm.name: arm for arm in problem.arms}
     failures, checks = [], {"gripper poses": 0, "object placements": 0, "joint limits": 0,
                             "chain margins": 0, "keyframes (mesh clearance)": 0,
@@ -100,11 +116,18 @@ def verify(problem, nlp, solution, step_margins: dict, ignore=None, paths=()) ->
         if np.any(q < model.lowerPositionLimit - 1e-9) or np.any(q > model.upperPositionLimit + 1e-9):
             failures.append(f"step {step} {arm_name}: configuration outside the joint limits")
 
-    for step, margins in step_margins.items():
-        for label, margin in margins.items():
-            checks["chain margins"] += 1
-            if float(np.min(margin)) < -MARGIN_TOL:
-                failures.append(f"step {step} {label}: margin {float(np.min(margin)):.3g} < 0")
+    for step, nlp_values in step_values.items():
+        act, state = nlp.skeleton.actions[step], nlp.skeleton.states[step]
+        values = dict(nlp_values)
+        T_task = nlp.task_frames.get(step)
+        T_world_task = numeric(T_task) if T_task is not None else None
+        for arm_name, arm in arms.items():
+            values.update(_pinocchio_values(arm, at_step[step][arm_name], T_world_task))
+        for chain in problem.semantics(act, state).chains:
+            for label, margin in chain.margins(values).items():
+                checks["chain margins"] += 1
+                if float(np.min(margin)) < -MARGIN_TOL:
+                    failures.append(f"step {step} {label}: margin {float(np.min(margin)):.3g} < 0 (Pinocchio)")
 
     poses_to_check = [(f"step {s}", "keyframes (mesh clearance)", at_step[s])
                       for s in sorted({s for s, _ in solution.configurations})]

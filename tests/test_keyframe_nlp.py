@@ -101,3 +101,23 @@ def test_free_extra_force_and_surrogate_cost(high_mu):
     N = p.f_z_n + 20.0 + p.bottle_mass_kg * 9.81
     margin = 1 - (p.t_z_nm / (0.6 * p.bottle_radius_m * p.table_mu * N)) ** 2
     assert cost(robust) - cost(plain) == pytest.approx(robustness.surrogate_cost(margin, 0.1), rel=1e-9)
+
+
+def test_verification_recomputes_margins_with_pinocchio(high_mu):
+    from lgp.planner import _score
+    from lgp.verify import verify
+
+    problem, functions = high_mu
+    sk = _first_skeleton(problem, "GT+SF(T)")
+    choices = {1: {"f_extra": 20.0}}
+    nlp = keyframes.build(problem, sk, functions, choices)
+    sol = keyframes.solve(nlp, starts=2)
+    steps, *_, step_values = _score(problem, sk, nlp, sol, choices, PlannerConfig())
+    # the NLP's own Jacobian and gravity torques are ignored: replacing them by nonsense changes nothing
+    corrupted = {s: {**v, "J:arm0": 1e3 * np.ones((6, 7)), "g:arm0": 1e3 * np.ones(7)}
+                 for s, v in step_values.items()}
+    assert verify(problem, nlp, sol, corrupted).passed
+    # while a twist no grasp or base can hold is caught by the margins
+    too_hard = {s: {**v, "t_z": 50.0} for s, v in step_values.items()}
+    failures = verify(problem, nlp, sol, too_hard).failures
+    assert any("(Pinocchio)" in f and "bottle base on table" in f for f in failures)
