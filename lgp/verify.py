@@ -3,8 +3,9 @@
 The NLP works with CasADi kinematics and collision spheres; this module re-checks its answer
 with other tools:
 
-* Pinocchio forward kinematics reproduces every recorded gripper target (grasps, contacts)
-  and every object placement (objects carried from pick to place with Pinocchio's poses);
+* Pinocchio forward kinematics reproduces every recorded gripper target (grasps, contacts),
+  every object placement and every target of a held object (a tool tip on a lid), objects
+  being carried from pick to place with Pinocchio's poses;
 * every keyframe configuration is within the URDF joint limits;
 * every chain margin, evaluated in numpy at the solution with Pinocchio's gravity torques,
   Jacobians and tool poses (LP joints included), is >= 0;
@@ -70,7 +71,7 @@ def verify(problem, nlp, solution, step_values: dict, ignore=None, paths=()) -> 
     are evaluated. ``paths`` are the moves' ``PathSegment``s, whose waypoints get the
     joint-limit and mesh-clearance checks too."""
     arms = {arm.name: arm for arm in problem.arms}
-    failures, checks = [], {"gripper poses": 0, "object placements": 0, "joint limits": 0,
+    failures, checks = [], {"gripper poses": 0, "object placements": 0, "object targets": 0, "joint limits": 0,
                             "chain margins": 0, "keyframes (mesh clearance)": 0,
                             "path waypoints (mesh clearance)": 0}
     x = nlp.x()
@@ -96,12 +97,15 @@ def verify(problem, nlp, solution, step_values: dict, ignore=None, paths=()) -> 
             failures.append(f"step {step} {name}: Pinocchio TCP off by {dp:.2e} m, axes by {dr:.2e}")
 
     held: dict[str, tuple[str, np.ndarray]] = {}
+    carried: list[tuple[str, int, float, str, np.ndarray]] = []   # (obj, from, to, arm, T_tcp_obj)
     poses = {k: np.asarray(v, dtype=float) for k, v in problem.objects.items()}
     for step, kind, obj, arm_name, T_expr in nlp.object_events:
         if kind == "attach":
             T_tcp = _tcp_pinocchio(arms[arm_name], at_step[step][arm_name])
             held[obj] = (arm_name, np.linalg.inv(T_tcp) @ poses[obj])
+            carried.append((obj, step, np.inf, arm_name, held[obj][1]))
         elif obj in held:
+            carried = [(o, a, step if o == obj and b == np.inf else b, r, T) for o, a, b, r, T in carried]
             arm_name, T_tcp_obj = held.pop(obj)
             poses[obj] = _tcp_pinocchio(arms[arm_name], at_step[step][arm_name]) @ T_tcp_obj
             T_nlp = numeric(T_expr)
@@ -109,6 +113,21 @@ def verify(problem, nlp, solution, step_values: dict, ignore=None, paths=()) -> 
             err = np.abs(poses[obj] - T_nlp).max()
             if err > POSITION_TOL_M:
                 failures.append(f"step {step} place {obj}: Pinocchio pose differs by {err:.2e} from the NLP's")
+
+    for step, obj, name, T_obj_point, T_target, upright_only in nlp.object_targets:
+        holding = [(r, T) for o, a, b, r, T in carried if o == obj and a <= step <= b]
+        if not holding:
+            failures.append(f"step {step} {name}: {obj} is not held, cannot check it with Pinocchio")
+            continue
+        arm_name, T_tcp_obj = holding[-1]
+        T_point = _tcp_pinocchio(arms[arm_name], at_step[step][arm_name]) @ T_tcp_obj @ T_obj_point
+        T_goal = numeric(T_target)
+        checks["object targets"] += 1
+        dp = np.abs(T_point[:3, 3] - T_goal[:3, 3]).max()
+        columns = [2] if upright_only else [1, 2]
+        dr = np.abs(T_point[:3, columns] - T_goal[:3, columns]).max()
+        if dp > POSITION_TOL_M or dr > AXIS_TOL:
+            failures.append(f"step {step} {name}: Pinocchio pose off by {dp:.2e} m, axes by {dr:.2e}")
 
     for (step, arm_name), q in solution.configurations.items():
         model = arms[arm_name].model

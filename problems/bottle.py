@@ -398,9 +398,7 @@ def _keyframe(act: GroundAction, p: BottleParams, scene: dict):
             T_world_lid = spatial.compose(ctx.object_pose("bottle"), lid)
             ctx.set_task_frame(T_world_lid)
             if act.name == "tool_twist":
-                T_tool = ctx.object_pose("tool")
-                ctx.equal("tool tip on lid", T_tool[:3, 3] - T_world_lid[:3, 3])
-                ctx.equal("tool upright", T_tool[:2, 2])
+                ctx.object_at("tool tip on lid", "tool", np.eye(4), T_world_lid, upright_only=True)
             else:
                 yaw = {"grasp_yaw": ctx.param("grasp_yaw")}
                 ctx.gripper_at("hand on cap", arm, spatial.compose(T_world_lid, tcp_in_lid(yaw)))

@@ -659,8 +659,7 @@ def _keyframe(act: GroundAction, p: NutParams, scene: dict):
                 target = spatial.compose(T_world_nut, tcp_in_nut(act.name, p)({"grasp_yaw": ctx.param("grasp_yaw")}))
                 ctx.gripper_at("fingers on nut", arm, target)
             else:
-                head = spatial.compose(ctx.object_pose("spanner"), T_spanner_head(p))
-                ctx.pose_equal("spanner head on nut", head, T_world_nut)
+                ctx.object_at("spanner head on nut", "spanner", T_spanner_head(p), T_world_nut)
             if fixture.startswith("weight"):
                 T = _weight_in_beam(ctx, fixture, T_world_beam)
                 ctx.equal(f"{fixture} at the chosen position", T[0, 3] - ctx.param("weight_position_m"))

@@ -152,6 +152,21 @@ class StepContext:
         self.equal(f"{name} orientation", ca.vertcat(ca.dot(z, x_t), ca.dot(z, y_t), ca.dot(y, x_t)))
         self.at_least(f"{name} orientation branch", ca.dot(z, z_t), 0.0)
 
+    def object_at(self, name: str, obj: str, T_obj_point, T_target, upright_only: bool = False) -> None:
+        """The frame ``T_obj_point`` (fixed in ``obj``, e.g. a tool tip) at ``T_target``: its
+        position and, with ``upright_only``, its z axis; else its whole orientation. Recorded,
+        so the verification checks it with the object carried by Pinocchio's kinematics."""
+        self._nlp.object_targets.append((self.step, obj, name, np.asarray(T_obj_point, dtype=float),
+                                         T_target, upright_only))
+        T_actual = spatial.compose(self.object_pose(obj), ca.DM(np.asarray(T_obj_point, dtype=float)))
+        if not upright_only:
+            self.pose_equal(name, T_actual, T_target)
+            return
+        self.equal(f"{name} position", T_actual[:3, 3] - T_target[:3, 3])
+        z, x_t, y_t, z_t = T_actual[:3, 2], T_target[:3, 0], T_target[:3, 1], T_target[:3, 2]
+        self.equal(f"{name} axis", ca.vertcat(ca.dot(z, x_t), ca.dot(z, y_t)))
+        self.at_least(f"{name} axis branch", ca.dot(z, z_t), 0.0)
+
     def pose_equal(self, name: str, T_actual, T_target) -> None:
         """Position and orientation equal: the approach (z) and closing (y) axes coincide.
 
@@ -183,6 +198,7 @@ class KeyframeNlp:
     chain_values: dict = field(default_factory=dict)  # step -> symbolic values the chains read
     gripper_targets: list = field(default_factory=list)  # (step, arm, name, T_world_target, either sign)
     object_events: list = field(default_factory=list)    # (step, "attach"|"detach", obj, arm, T_world_obj)
+    object_targets: list = field(default_factory=list)   # (step, obj, name, T_obj_point, T_target, upright)
     step_object_poses: dict = field(default_factory=dict)  # step -> {obj: T_world_obj after the step}
     cache: dict = field(default_factory=dict, repr=False)  # step -> seeding solver; "g" -> constraint Function
 
