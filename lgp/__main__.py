@@ -73,6 +73,9 @@ def _summary(result: PlanResult) -> str:
             continue
         seen.add(record.strategy)
         lines.append(f"  {record.strategy} ({len(record.actions)} steps): {record.outcome}: {record.reason}")
+    if not seen:
+        lines.append("  none tried before this plan (mode first stops at the first feasible skeleton; "
+                     "--mode best compares them all)")
     return "\n".join(lines)
 
 
