@@ -305,9 +305,22 @@ def _scene(cell, p: BottleParams, mat: bool, bottle_on: str, bottle_xy_m) -> dic
     T_world_tool = spatial.translation(center + np.array([-0.12, -0.1, 0.0]))
     if np.linalg.norm(T_world_tool[:2, 3] - xy) < p.bottle_radius_m + 0.03:
         raise ProblemError("bottle_xy_m places the bottle inside the pusher tool")
+    if bottle_on == "mat" and not _within(mat_box, xy, p.bottle_radius_m):
+        raise ProblemError(f"bottle_xy_m {tuple(xy)} with bottle_on='mat' must put the bottle's base on the "
+                           f"mat (centre within {mat_box.size_m[0] / 2 - p.bottle_radius_m:.3f} m of "
+                           f"{tuple(mat_box.T_world_box[:2, 3])})")
+    for body in cell.vise.bodies:
+        if _within(body, xy, -p.bottle_radius_m):
+            raise ProblemError(f"bottle_xy_m {tuple(xy)} places the bottle inside the vise ({body.name})")
     boxes = (cell.table,) + tuple(cell.vise.bodies) + ((mat_box,) if mat else ())
     return {"boxes": boxes, "cylinders": (), "mat": mat_box if mat else None, "table": cell.table,
             "objects": {"bottle": T_world_bottle, "tool": T_world_tool}, "vise": cell.vise}
+
+
+def _within(box: Box, xy, inset_m: float) -> bool:
+    """True if ``xy`` lies inside ``box``'s footprint shrunk by ``inset_m`` (grown if negative)."""
+    half = box.size_m[:2] / 2 - inset_m
+    return bool(np.all(np.abs(np.asarray(xy) - box.T_world_box[:2, 3]) <= half))
 
 
 def _on_table(table: Box, xy) -> bool:

@@ -157,3 +157,14 @@ def test_scenario_out_of_range_names_file_scenario_and_field(tmp_path):
     with pytest.raises(ProblemError) as info:
         build_problem(s)
     assert str(path) in str(info.value) and "'a'" in str(info.value) and "beam_mu" in str(info.value)
+
+
+def test_bottle_placed_off_the_mat_or_inside_the_vise_is_rejected():
+    from lgp.errors import ProblemError
+    from problems import bottle
+
+    with pytest.raises(ProblemError, match="bottle_on='mat'"):
+        bottle.problem(bottle_on="mat", bottle_xy_m=(0.0, -0.3))
+    vise_xy = (0.35, 0.0)   # the vise stands there (robots.cell)
+    with pytest.raises(ProblemError, match="inside the vise"):
+        bottle.problem(bottle_xy_m=vise_xy)
