@@ -359,8 +359,11 @@ def _score(problem, skeleton, nlp, solution, choices, config):
             probability, cost = estimate.probability, estimate.cost
             total_cost += cost
             total_probability *= probability
-        poses = {obj: np.array(ca.Function("pose", [x], [T])(solution.x))
-                 for obj, T in nlp.step_object_poses.get(step, {}).items()}
+        objects = nlp.step_object_poses.get(step, {})
+        evaluated = ca.Function("poses", [x], list(objects.values()))(solution.x) if objects else []
+        if len(objects) == 1:
+            evaluated = [evaluated]
+        poses = {obj: np.array(T) for obj, T in zip(objects, evaluated, strict=True)}
         steps.append(Step(step, act.label, params, configs, margins, wrenches=wrenches, object_poses=poses,
                           probability=probability, cost=cost))
     return tuple(steps), total_cost, total_probability, step_values
