@@ -91,6 +91,8 @@ class Problem:
     description: str = ""
     object_shapes: Mapping[str, tuple[Cylinder, ...]] = field(default_factory=dict)
     """Cylinders in each movable object's own frame (for pictures of keyframes)."""
+    support: str = "table"
+    """Name of the box the arms stand on: its top is a half-space for the collision spheres."""
 
     def arm(self, name: str) -> ArmModel:
         for arm in self.arms:

@@ -71,6 +71,9 @@ def verify(problem, nlp, solution, step_values: dict, ignore=None, paths=()) -> 
     are evaluated. ``paths`` are the moves' ``PathSegment``s, whose waypoints get the
     joint-limit and mesh-clearance checks too."""
     arms = {arm.name: arm for arm in problem.arms}
+    if ignore is None:   # an arm's base stands on the support it is mounted to
+        support = problem.support
+        ignore = lambda link, obstacle: obstacle == support and link.endswith("link0")  # noqa: E731
     failures, checks = [], {"gripper poses": 0, "object placements": 0, "object targets": 0, "joint limits": 0,
                             "chain margins": 0, "keyframes (mesh clearance)": 0,
                             "path waypoints (mesh clearance)": 0}

@@ -1,5 +1,6 @@
-"""Collision terms of the NLPs: arm link spheres against the table top, the scene's boxes and
-cylinders, and the other arm's spheres.
+"""Collision terms of the NLPs: arm link spheres against the top of the support the arms stand
+on (``Problem.support``, a half-space), the scene's other boxes and cylinders, and the other
+arm's spheres.
 
 Every row is ``>= 0`` when clear. Table rows are linear in the sphere heights; box, cylinder
 and arm-arm rows are squared distances minus squared radii [m²], continuously differentiable,
@@ -21,7 +22,7 @@ def collision_rows(problem, functions: dict, q_by_arm: dict, acting) -> list[tup
     SX or DM); ``functions`` maps arm names to ``lgp.nlp.keyframes.ArmFunctions``."""
     out = []
     table_top_z = max((b.T_world_box[2, 3] + b.size_m[2] / 2 for b in problem.boxes
-                       if b.name == "table"), default=None)
+                       if b.name == problem.support), default=None)
     centers = {name: f.sphere_centers(q_by_arm[name]) for name, f in functions.items()
                if f.sphere_centers is not None}   # heights for the table rows; keys: arms with spheres
     for arm in acting:
@@ -35,7 +36,7 @@ def collision_rows(problem, functions: dict, q_by_arm: dict, acting) -> list[tup
             out.append((f"{arm} spheres above table", z - (table_top_z + radii[mask]), False))
         q = q_by_arm[arm]
         for box in problem.boxes:
-            if box.name != "table":
+            if box.name != problem.support:
                 rows = _function(f, ("box", box.name), lambda f=f, radii=radii, box=box: sphere_box_rows(
                     f.sphere_centers(f.kin.q), radii, box))(q)
                 out.append((f"{arm} clear of {box.name}", rows, True))
