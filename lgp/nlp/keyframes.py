@@ -3,15 +3,21 @@
 ``build`` collects variables and labelled constraints into a ``KeyframeNlp`` that can be
 printed and evaluated without IPOPT; ``solve`` runs IPOPT from several seeded starts.
 
-Decision variables: each acting arm's configuration at each step where it acts [rad], and the
-actions' geometric continuous choices (grasp angles, placements). Force choices (extra pushing
-force, weight position) arrive fixed from the force pre-check, which optimised them over the
-chains' margins. Constraints, each labelled ``(step, action, name)``:
+Decision variables: each acting arm's configuration at each step where it acts [rad], the
+actions' geometric continuous choices (grasp angles) and their force choices (extra pushing
+force), the latter started and anchored at the force pre-check's choice; a force choice that an
+LP-only chain joint depends on (the beam's friction cone) stays fixed at the pre-check's value.
+Constraints, each labelled ``(step, action, name)``:
 
-* kinematic equalities written by the domain's keyframe builders (gripper = grasp frame),
+* kinematic equalities and placements written by the domain's keyframe builders,
 * joint limits (variable bounds),
 * every symbolically available chain margin >= 0 (grasps, pushes, joint torques),
-* keyframe collisions: arm link spheres above the table top, and the two arms' spheres apart.
+* keyframe collisions (``lgp.nlp.collision``): link spheres above the support, clear of the
+  scene's boxes and cylinders and of the other arm.
+
+Rows for joint torques, boxes, cylinders and arm pairs are lazy: they join the solve once a
+solution comes close to them; the final feasibility check always covers every row. In robust
+mode the cost adds the smooth surrogate ``−log Φ(m / σ)`` of the contact margins.
 """
 
 from __future__ import annotations
@@ -38,7 +44,6 @@ IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                  "ipopt.max_iter": 150, "ipopt.max_cpu_time": 2.0, "ipopt.tol": 1e-8, "ipopt.constr_viol_tol": 1e-7}
 
 
-
 @dataclass(frozen=True)
 class Constraint:
     """One labelled constraint block: ``lower <= expr <= upper`` (elementwise)."""
@@ -50,8 +55,8 @@ class Constraint:
     lower: float
     upper: float
     lazy: bool = False
-    """Lazy blocks (arm-arm sphere pairs) enter the solve only row by row, once a solution
-    comes close to violating them (``LAZY_ACTIVATION_M2``)."""
+    """Lazy blocks (joint torques, boxes, cylinders, arm pairs) enter the solve only row by row,
+    once a solution comes close to violating them (``LAZY_ACTIVATION_M2``)."""
 
     @property
     def label(self) -> str:
