@@ -457,8 +457,9 @@ def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, 
 
 
 LAZY_ACTIVATION_M2 = 0.01
-"""A lazy sphere pair joins the NLP once its row ``d² − (r1 + r2)²`` falls below this [m²]
-(for sphere pairs of radius sum 0.1 m, a gap of about 4 cm)."""
+"""A lazy row joins the NLP once its value falls below this: for sphere rows
+``d² − (r1 + r2)²`` [m²] (for a radius sum of 0.1 m, a gap of about 4 cm); for joint-torque
+margins (dimensionless) when within 1 % of the limit."""
 LAZY_ROUNDS = 3
 """Re-solves allowed for adding lazy rows."""
 
