@@ -1,11 +1,13 @@
-"""solve(problem, config) -> PlanResult: search, prune, optimise, rank.
+"""solve(problem, config) -> PlanResult: search, prune, optimise, rank, check.
 
 For each skeleton, shortest first: the force pre-check (chains only) picks the force choices
 (most stable, or most robust in robust mode) and prunes skeletons no choice can stabilise; the
-keyframe NLP then finds configurations and geometric choices; a solved skeleton is scored by
-the Monte-Carlo cost of its forceful actions. Mode ``first`` stops at the first solved
-skeleton; mode ``best`` keeps the lowest total cost (ties: fewer steps) up to ``max_length``.
-Every skeleton tried leaves a ``SkeletonRecord`` saying what happened and why.
+keyframe NLP then finds configurations and geometric choices and refines the force choices; a
+solved skeleton is scored by the Monte-Carlo cost of its forceful actions. Mode ``first`` stops
+at the first solved skeleton; mode ``best`` keeps the lowest total cost (ties: fewer steps) up
+to ``max_length``. The chosen plan then gets its paths (``lgp.nlp.paths``), the independent
+verification (``lgp.verify``) and, if asked, the dynamic replay (``lgp.replay``). Every
+skeleton tried leaves a ``SkeletonRecord`` saying what happened and why.
 """
 
 from __future__ import annotations
