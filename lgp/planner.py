@@ -24,7 +24,7 @@ from lgp.errors import ConfigError, LgpError, ModelError
 from lgp.logic import Skeleton, enumerate_skeletons
 from lgp.nlp import keyframes
 from lgp.nlp.paths import PathSegment, plan_paths
-from lgp.precheck import check_action
+from lgp.precheck import GRID_POINTS, check_action
 from lgp.problem import Problem
 from lgp.replay import Replay, ReplayConfig, replay_plan
 from lgp.robustness import ParamKind, PerturbationSizes
@@ -306,8 +306,6 @@ def _kinds(sem) -> dict:
 
 def _robust_choice(sem, nominal_choice: dict, config: PlannerConfig) -> dict:
     """The force parameters (on the pre-check grid) with the lowest Monte-Carlo cost."""
-    from lgp.precheck import GRID_POINTS
-
     force = [p for p in sem.params if p.affects_force]
     if len(force) != 1:
         return nominal_choice

@@ -51,6 +51,21 @@ def _tcp_pinocchio(arm, q) -> np.ndarray:
     return data.oMf[arm.model.getFrameId(arm.tcp_frame)].homogeneous
 
 
+def _evaluator(x, x_value, exprs):
+    """expr -> its value at ``x_value``: every expression evaluated by one CasADi Function."""
+    symbolic = [e for e in exprs if isinstance(e, ca.SX | ca.MX)]
+    values = ca.Function("verify_values", [x], symbolic)(x_value) if symbolic else []
+    if len(symbolic) == 1:
+        values = [values]
+    table = {id(e): np.array(val) for e, val in zip(symbolic, values, strict=True)}
+    return lambda expr: table[id(expr)] if id(expr) in table else np.array(ca.DM(expr))
+
+
+def _within_limits(model, q, slack: float = 1e-9) -> bool:
+    """``q`` within the model's joint limits up to ``slack`` [rad]."""
+    return bool(np.all(q >= model.lowerPositionLimit - slack) and np.all(q <= model.upperPositionLimit + slack))
+
+
 def _pinocchio_values(arm, q, T_world_task) -> dict:
     """Gravity torques, LOCAL tool-frame Jacobian and tool pose in the task frame of ``arm`` at
     ``q``, from Pinocchio, keyed as the chains read them."""
@@ -86,8 +101,9 @@ def verify(problem, nlp, solution, step_values: dict, ignore=None, paths=()) -> 
                 current[arm_name] = np.asarray(q, dtype=float)
         at_step[step] = dict(current)
 
-    def numeric(expr):
-        return np.array(ca.Function("v", [x], [expr])(solution.x))
+    numeric = _evaluator(x, solution.x, [t[3] for t in nlp.gripper_targets]
+                         + [e[4] for e in nlp.object_events] + [t[4] for t in nlp.object_targets]
+                         + list(nlp.task_frames.values()))
 
     for step, arm_name, name, T_target, either_sign in nlp.gripper_targets:
         T_pin = _tcp_pinocchio(arms[arm_name], at_step[step][arm_name])
@@ -135,7 +151,7 @@ def verify(problem, nlp, solution, step_values: dict, ignore=None, paths=()) -> 
     for (step, arm_name), q in solution.configurations.items():
         model = arms[arm_name].model
         checks["joint limits"] += 1
-        if np.any(q < model.lowerPositionLimit - 1e-9) or np.any(q > model.upperPositionLimit + 1e-9):
+        if not _within_limits(model, q):
             failures.append(f"step {step} {arm_name}: configuration outside the joint limits")
 
     for step, nlp_values in step_values.items():
@@ -161,7 +177,7 @@ def verify(problem, nlp, solution, step_values: dict, ignore=None, paths=()) -> 
             poses_to_check.append((f"step {segment.step} path waypoint {k}", "path waypoints (mesh clearance)",
                                    {**at_step[segment.step], segment.arm: q}))
             model = arms[segment.arm].model
-            if np.any(q < model.lowerPositionLimit - 1e-9) or np.any(q > model.upperPositionLimit + 1e-9):
+            if not _within_limits(model, q):
                 failures.append(f"step {segment.step} path waypoint {k}: outside the joint limits")
     smallest = np.inf
     for where, kind, configurations in poses_to_check:
