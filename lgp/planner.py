@@ -47,6 +47,8 @@ class PlannerConfig:
     nlp_tries_per_strategy: int = 2   # skeletons of one strategy sent to the NLP before giving up, >= 1
     paths: bool = True                # plan collision-free joint paths for the chosen plan's moves
     path_waypoints: int = 6           # configurations per path, ends included, >= 2
+    clearance_m: float = 0.005        # gap every undeclared pair of bodies keeps in the NLPs [m], >= 0
+    max_step_m: float = 0.005         # largest motion of any point between two collision checks of a path [m], > 0
     replay: bool = False              # replay the chosen plan with forward dynamics (lgp.replay)
     replay_config: ReplayConfig = field(default_factory=ReplayConfig)
     forbid: frozenset = frozenset()   # action names or strategy tags never used
@@ -62,6 +64,12 @@ class PlannerConfig:
             raise ConfigError(f"time_budget_s must be > 0 s, got {self.time_budget_s!r}")
         if not (isinstance(self.nlp_starts, int) and self.nlp_starts >= 1):
             raise ConfigError(f"nlp_starts must be an integer >= 1, got {self.nlp_starts!r}")
+        if isinstance(self.clearance_m, bool) or not (isinstance(self.clearance_m, int | float)
+                                                      and 0.0 <= self.clearance_m <= 0.05):
+            raise ConfigError(f"clearance_m must be a number in [0, 0.05] m, got {self.clearance_m!r}")
+        if isinstance(self.max_step_m, bool) or not (isinstance(self.max_step_m, int | float)
+                                                     and 0.0 < self.max_step_m <= 0.05):
+            raise ConfigError(f"max_step_m must be a number in (0, 0.05] m, got {self.max_step_m!r}")
         if not (isinstance(self.path_waypoints, int) and self.path_waypoints >= 2):
             raise ConfigError(f"path_waypoints must be an integer >= 2, got {self.path_waypoints!r}")
         if not (isinstance(self.nlp_tries_per_strategy, int) and self.nlp_tries_per_strategy >= 1):
@@ -178,7 +186,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         t_nlp = time.perf_counter()
         try:
             sigmas = _surrogate_sigmas(problem, skeleton, choices, config) if config.robust else None
-            nlp = keyframes.build(problem, skeleton, functions, choices, sigmas)
+            nlp = keyframes.build(problem, skeleton, functions, choices, sigmas, clearance_m=config.clearance_m)
             solution = keyframes.solve(nlp, starts=config.nlp_starts, seed=config.seed,
                                        deadline=t_start + config.time_budget_s)
         except ModelError as err:
@@ -220,12 +228,12 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
     paths: tuple[PathSegment, ...] = ()
     if config.paths:
         t_paths = time.perf_counter()
-        paths = plan_paths(problem, skeleton, functions, solution.configurations, config.path_waypoints,
-                           config.seed)
+        paths = plan_paths(nlp, solution, config.path_waypoints, config.seed, config.max_step_m)
         times["paths"] = time.perf_counter() - t_paths
     t_verify = time.perf_counter()
     try:
-        verification = verify(problem, nlp, solution, step_values, paths=paths)
+        verification = verify(problem, nlp, solution, step_values, paths=paths, clearance_m=config.clearance_m,
+                              max_step_m=config.max_step_m)
     except (LgpError, ValueError, RuntimeError) as err:   # reported on the plan, never raised
         verification = Verification(False, (f"verification could not run: {err}",), {}, float("nan"))
     times["verify"] = time.perf_counter() - t_verify

@@ -52,6 +52,14 @@ class ArmModel:
     spheres: tuple[LinkSpheres, ...]
     q_home: np.ndarray
     grip_force_n: float = 50.0
+    hand_frame: str = ""
+    """Frame whose y axis is the fingers' closing axis (the hand body)."""
+    finger_links: tuple[str, str] = ("", "")
+    """(left, right) finger links: the left one moves along +hand y as the hand opens."""
+    finger_geometry_opening_m: float = 0.04
+    """Each finger's travel from the centre [m] at which ``geometry`` and ``spheres`` were built."""
+    finger_max_opening_m: float = 0.04
+    """Largest travel of each finger from the centre [m] (the hand's widest opening / 2)."""
 
     @property
     def nq(self) -> int:

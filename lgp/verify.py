@@ -9,8 +9,9 @@ with other tools:
 * every keyframe configuration is within the URDF joint limits;
 * every chain margin, evaluated in numpy at the solution with Pinocchio's gravity torques,
   Jacobians and tool poses (LP joints included), is >= 0;
-* coal distances between the arms' real collision meshes and the scene's boxes and cylinders
-  (and between the two arms) are >= 0 at every keyframe and every path waypoint.
+* every path waypoint is within the joint limits and every path NLP succeeded;
+* the whole plan walked densely with the real collision meshes (``lgp.verify_motion``): no two
+  bodies that the step does not declare in contact penetrate, and every grasp's pads touch.
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from lgp.verify_collisions import keyframe_clearances, min_clearance
+from lgp.nlp.paths import arm_timeline
+from lgp.verify_motion import MotionCheck, check_plan
 
 POSITION_TOL_M = 1e-5
 """Largest gripper or object position error accepted [m]."""
@@ -42,6 +44,10 @@ class Verification:
     failures: tuple[str, ...]
     checks: dict
     min_clearance_m: float
+    """Smallest distance between two bodies that are not declared in contact, over every
+    keyframe and dense motion sample [m] (resting objects on their supports excluded)."""
+    motion: MotionCheck | None = None
+    """The dense mesh-level walk of the plan (``lgp.verify_motion``)."""
 
 
 def _tcp_pinocchio(arm, q) -> np.ndarray:
@@ -79,27 +85,18 @@ def _pinocchio_values(arm, q, T_world_task) -> dict:
     return out
 
 
-def verify(problem, nlp, solution, step_values: dict, ignore=None, paths=()) -> Verification:
+def verify(problem, nlp, solution, step_values: dict, paths=(), clearance_m: float = 0.005,
+           max_step_m: float = 0.005) -> Verification:
     """Check ``solution`` of ``nlp`` (see the module docstring). ``step_values[step]`` are the
     numeric values the step's chains read at the solution; the arms' gravity torques, tool-frame
     Jacobians and tool poses in them are replaced by Pinocchio's before the chains' numpy margins
     are evaluated. ``paths`` are the moves' ``PathSegment``s, whose waypoints get the
     joint-limit and mesh-clearance checks too."""
     arms = {arm.name: arm for arm in problem.arms}
-    if ignore is None:   # an arm's base stands on the support it is mounted to
-        support = problem.support
-        ignore = lambda link, obstacle: obstacle == support and link.endswith("link0")  # noqa: E731
     failures, checks = [], {"gripper poses": 0, "object placements": 0, "object targets": 0, "joint limits": 0,
-                            "chain margins": 0, "keyframes (mesh clearance)": 0,
-                            "path waypoints (mesh clearance)": 0}
+                            "chain margins": 0, "path waypoints (joint limits)": 0}
     x = nlp.x()
-    current = {name: np.asarray(arm.q_home, dtype=float) for name, arm in arms.items()}
-    at_step = {}
-    for step in range(len(nlp.skeleton)):
-        for (s, arm_name), q in solution.configurations.items():
-            if s == step:
-                current[arm_name] = np.asarray(q, dtype=float)
-        at_step[step] = dict(current)
+    at_step = dict(enumerate(arm_timeline(problem, nlp.skeleton, solution.configurations)))
 
     numeric = _evaluator(x, solution.x, [t[3] for t in nlp.gripper_targets]
                          + [e[4] for e in nlp.object_events] + [t[4] for t in nlp.object_targets]
@@ -167,27 +164,17 @@ def verify(problem, nlp, solution, step_values: dict, ignore=None, paths=()) -> 
                 if float(np.min(margin)) < -MARGIN_TOL:
                     failures.append(f"step {step} {label}: margin {float(np.min(margin)):.3g} < 0 (Pinocchio)")
 
-    poses_to_check = [(f"step {s}", "keyframes (mesh clearance)", at_step[s])
-                      for s in sorted({s for s, _ in solution.configurations})]
     for segment in paths:
         if not segment.feasible:
             failures.append(f"step {segment.step} path of {segment.arm}: path NLP infeasible "
                             f"({segment.violations[0][0] if segment.violations else 'no solution'})")
         for k, q in enumerate(segment.waypoints[1:-1], start=1):
-            poses_to_check.append((f"step {segment.step} path waypoint {k}", "path waypoints (mesh clearance)",
-                                   {**at_step[segment.step], segment.arm: q}))
-            model = arms[segment.arm].model
-            if not _within_limits(model, q):
+            checks["path waypoints (joint limits)"] += 1
+            if not _within_limits(arms[segment.arm].model, q):
                 failures.append(f"step {segment.step} path waypoint {k}: outside the joint limits")
-    smallest = np.inf
-    for where, kind, configurations in poses_to_check:
-        worst = min_clearance(keyframe_clearances(problem.arms, configurations, problem.boxes,
-                                                  problem.cylinders, ignore=ignore))
-        checks[kind] += 1
-        if worst is None:
-            continue
-        smallest = min(smallest, worst.distance_m)
-        if worst.distance_m < CLEARANCE_TOL_M:
-            failures.append(f"{where}: {worst.arm} {worst.link} penetrates {worst.obstacle} "
-                            f"by {-worst.distance_m * 1000:.1f} mm")
-    return Verification(not failures, tuple(failures), checks, float(smallest))
+    motion = check_plan(problem, nlp, solution, paths, clearance_m, max_step_m)
+    checks["dense mesh samples"] = motion.samples
+    checks["grasp pads"] = len(motion.grasp_gaps_m)
+    failures += list(motion.failures)
+    smallest = motion.min_clearance_m
+    return Verification(not failures, tuple(failures), checks, float(smallest), motion)

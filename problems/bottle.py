@@ -26,6 +26,7 @@ from lgp.types import Box, Cylinder
 from problems import common
 from problems.common import action, fact
 from robots.cell import make_cell
+from robots.panda import FINGERTIP_BEYOND_TCP_M, PALM_BEYOND_TCP_M
 
 
 @dataclass(frozen=True)
@@ -36,7 +37,9 @@ class BottleParams:
     t_z_nm: float = 0.3            # task twist [N·m]: DESIGN default
     bottle_mass_kg: float = 0.3    # DESIGN default
     bottle_radius_m: float = 0.04  # base radius: DESIGN default
-    bottle_height_m: float = 0.16  # body height: chosen so a side grasp near the top clears the vise jaws
+    bottle_height_m: float = 0.16  # body and neck height: chosen so a side grasp near the top clears the vise jaws
+    neck_radius_m: float = 0.03    # chosen: the Panda's 80 mm opening clears a 60 mm neck by 10 mm a side
+    neck_height_m: float = 0.06    # chosen: the hand grasping the neck clears the 80 mm body below it
     cap_radius_m: float = 0.025    # DESIGN default
     cap_height_m: float = 0.02     # chosen: a typical pill-bottle cap
     table_mu: float = 0.2          # DESIGN: low default (0.6 high variant)
@@ -54,7 +57,8 @@ class BottleParams:
     tool_mass_kg: float = 0.2      # chosen: a light aluminium pusher
     cap_mass_kg: float = 0.02      # chosen: a plastic pill-bottle cap
     tool_length_m: float = 0.15    # chosen: long enough to clear the fingers
-    palm_offset_m: float = 0.1034  # TCP to palm (hand flange) along the approach: URDF
+    tool_shaft_radius_m: float = 0.012  # chosen: a 24 mm rod the fingers close on
+    palm_offset_m: float = PALM_BEYOND_TCP_M  # TCP to the hand's outer face between the fingers: URDF mesh
 
 
 NONNEGATIVE = {"f_z_n", "t_z_nm", "table_mu", "mat_mu", "finger_mu", "palm_mu", "tool_mu",
@@ -74,9 +78,14 @@ def _validate(params: BottleParams) -> None:
                 raise ProblemError(f"bottle.{f.name} must be >= 0, got {value}")
         elif value <= 0:
             raise ProblemError(f"bottle.{f.name} must be > 0, got {value}")
-    if params.cap_radius_m > params.bottle_radius_m:
-        raise ProblemError("bottle.cap_radius_m must be <= bottle_radius_m "
-                           f"({params.cap_radius_m} > {params.bottle_radius_m})")
+    if not params.cap_radius_m <= params.neck_radius_m <= params.bottle_radius_m:
+        raise ProblemError("bottle radii must satisfy cap_radius_m <= neck_radius_m <= bottle_radius_m, got "
+                           f"{params.cap_radius_m}, {params.neck_radius_m}, {params.bottle_radius_m}")
+    if params.neck_height_m >= params.bottle_height_m:
+        raise ProblemError(f"bottle.neck_height_m must be < bottle_height_m ({params.bottle_height_m}), "
+                           f"got {params.neck_height_m}")
+    if 2 * params.neck_radius_m > 2 * 0.04:
+        raise ProblemError(f"bottle.neck_radius_m must be <= 0.04 m (the hand opens 80 mm), got {params.neck_radius_m}")
 
 
 # ----------------------------------------------------------------------------- chains
@@ -94,12 +103,17 @@ def _task_wrench(values):
     return np.stack([zero, zero, -down, zero, zero, t_z], axis=-1)
 
 
+CAP_GRASP_DEPTH_M = 0.005
+"""TCP below the cap's top for a grasp of the cap [m]: the fingertips (``FINGERTIP_BEYOND_TCP_M``
+past the TCP) then stay 5.5 mm above the neck's top face."""
+
+
 def _tcp_in_lid(kind: str, p: BottleParams, arm: str = ""):
     """values -> T_lid_tcp for each twist kind (grasp_yaw rotates about the lid axis)."""
     if kind == "grasp_twist":
-        return lambda v: common.top_grasp(-p.cap_height_m / 2, v["grasp_yaw"])
-    if kind == "finger_twist":
-        return lambda v: common.top_grasp(0.0, v["grasp_yaw"])
+        return lambda v: common.top_grasp(-CAP_GRASP_DEPTH_M, v["grasp_yaw"])
+    if kind == "finger_twist":   # closed fingertips resting on the cap's top
+        return lambda v: common.top_grasp(FINGERTIP_BEYOND_TCP_M, v["grasp_yaw"])
     if kind == "palm_twist":
         return lambda v: common.top_grasp(-p.palm_offset_m, v["grasp_yaw"])
     # tool_twist: the tool hangs below the TCP, its tip on the lid, grasped at its top end; its
@@ -170,7 +184,7 @@ def _lift_chain(arm: str, obj: str, p: BottleParams, effort: np.ndarray) -> Chai
     origin on its axis at its base, or the lid for the cap; z up; the weight acts along the axis)."""
     grasp = {"bottle": common.side_grasp(p.bottle_height_m - 0.02, 0.0),
              "tool": common.top_grasp(p.tool_length_m - 0.02, 0.0),
-             "cap": common.top_grasp(-p.cap_height_m / 2, 0.0)}[obj]
+             "cap": common.top_grasp(-CAP_GRASP_DEPTH_M, 0.0)}[obj]
     joints = (common.grasp_joint(f"grasp {arm} on {obj}", _actual_tcp_or(f"T_task_tcp:{arm}", grasp),
                                  "finger_mu", "pad_radius", "grip"),
               common.robot_joint(arm, effort))
@@ -281,12 +295,15 @@ def problem(*, arms: int = 1, mat: bool = True, bottle_on: str = "table", name: 
 
 
 def _object_shapes(p: BottleParams) -> dict:
-    """Bottle (body and cap) and pusher tool as cylinders in their own frames (origin at the base)."""
+    """Collision shapes of the bottle (body, neck, cap) and the pusher tool, cylinders in their
+    own frames (origin at the base centre, z up)."""
     def upright(name, radius, z0, height):
         return Cylinder(name, spatial.translation(np.array([0.0, 0.0, z0 + height / 2])), radius, height)
-    return {"bottle": (upright("bottle body", p.bottle_radius_m, 0.0, p.bottle_height_m),
+    body_h = p.bottle_height_m - p.neck_height_m
+    return {"bottle": (upright("body", p.bottle_radius_m, 0.0, body_h),
+                       upright("neck", p.neck_radius_m, body_h, p.neck_height_m),
                        upright("cap", p.cap_radius_m, p.bottle_height_m, p.cap_height_m)),
-            "tool": (upright("tool", 0.012, 0.0, p.tool_length_m),)}
+            "tool": (upright("shaft", p.tool_shaft_radius_m, 0.0, p.tool_length_m),)}
 
 
 def _scene(cell, p: BottleParams, mat: bool, bottle_on: str, bottle_xy_m) -> dict:
@@ -376,21 +393,30 @@ def _keyframe(act: GroundAction, p: BottleParams, scene: dict):
             return spatial.compose(ctx.object_pose("tool"),
                                    common.top_grasp(p.tool_length_m - 0.02, ctx.param("grasp_yaw")))
         return spatial.compose(spatial.compose(ctx.object_pose("bottle"), lid),
-                               common.top_grasp(-p.cap_height_m / 2, ctx.param("grasp_yaw")))
+                               common.top_grasp(-CAP_GRASP_DEPTH_M, ctx.param("grasp_yaw")))
 
+    half_width = {"bottle": p.neck_radius_m, "tool": p.tool_shaft_radius_m, "cap": p.cap_radius_m}
     if act.name in ("pick", "robot_fixture"):
+        support = act.args[2] if len(act.args) > 2 else None
+
         def build(ctx):
             if act.name == "pick" and obj in LIFTED_MASS:   # the lift chain's frame
                 ctx.set_task_frame(spatial.compose(ctx.object_pose("bottle"), lid) if obj == "cap"
                                    else ctx.object_pose(obj))
             ctx.gripper_at(f"grasp {obj}", arm, grasp_target(ctx, obj))
+            body = "bottle" if obj == "cap" else obj   # the cap is a shape of the bottle
+            ctx.grasp(arm, body, half_width[obj])
             if act.name == "pick" and obj != "cap":
+                ctx.touch(obj, support)   # lifted off its support
                 ctx.attach(obj, arm)
         return build
     if act.name == "place":
         surface = act.args[2]
 
         def build(ctx):
+            ctx.touch(arm, obj)
+            for body in ([b.name for b in scene["vise"].bodies] if surface == "vise" else [surface]):
+                ctx.touch(obj, body)
             if surface == "vise":
                 jaws = scene["vise"].T_world_jaws
                 T = ctx.object_pose(obj)
@@ -412,7 +438,14 @@ def _keyframe(act: GroundAction, p: BottleParams, scene: dict):
             ctx.set_task_frame(T_world_lid)
             if act.name == "tool_twist":
                 ctx.object_at("tool tip on lid", "tool", np.eye(4), T_world_lid, upright_only=True)
+                ctx.touch("tool", "bottle")
             else:
+                if act.name == "grasp_twist":
+                    ctx.grasp(arm, "bottle", p.cap_radius_m)
+                else:
+                    ctx.touch(arm, "bottle")
+                if act.name == "finger_twist":
+                    ctx.set_opening(arm, 0.0)
                 yaw = {"grasp_yaw": ctx.param("grasp_yaw")}
                 ctx.gripper_at("hand on cap", arm, spatial.compose(T_world_lid, tcp_in_lid(yaw)))
         return build

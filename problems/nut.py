@@ -31,7 +31,7 @@ from lgp.logic import GroundAction, State
 from lgp.mechanics import beam as beam_model
 from lgp.mechanics import friction_cone
 from lgp.problem import ActionSemantics, ContinuousParam, Problem
-from lgp.types import Box
+from lgp.types import Box, Cylinder
 from problems import common
 from problems.common import action, fact
 from robots.cell import make_cell
@@ -63,7 +63,7 @@ class NutParams:
     spanner_thickness_m: float = 0.008  # chosen
     weight_footprint_m: float = 0.06  # block length along the beam (and width): chosen, graspable
     weight_density_kgm3: float = 7850.0  # steel: chosen; block height = m / (ρ · footprint²)
-    bolt_clearance_m: float = 0.03   # closest weight edge to the bolt axis: chosen, clears nut and fingers
+    bolt_clearance_m: float = 0.05   # closest weight edge to the bolt axis: chosen, clears the hand on the nut
     fixture_grasp_x_m: float = 0.125  # RF grasp along the beam from the bolt: chosen, halfway to the
     # spanner's grasp (halves the wrist load at SP), 0.125 m clear of either hand
 
@@ -191,10 +191,15 @@ def tcp_in_nut(kind: str, p: NutParams):
     along the closing axis and is resisted by the handle's geometry.
     """
     if kind == "finger_twist_nut":
-        return lambda v: common.top_grasp(0.0, v["grasp_yaw"])
+        return lambda v: common.top_grasp(GRASP_RAISE_M, v["grasp_yaw"])
     handle = spatial.translation(np.array([p.spanner_length_m, 0.0, 0.0]))
-    T = spatial.compose(handle, common.top_grasp(0.0, 0.0))
+    T = spatial.compose(handle, common.top_grasp(GRASP_RAISE_M, 0.0))
     return constant_pose(T)
+
+
+GRASP_RAISE_M = 0.008
+"""TCP above the centre of the nut, and of the spanner handle, for a top-down grasp [m]: the
+fingertips (9.45 mm past the TCP) then stay 5 mm above the beam's top."""
 
 
 def fixture_tcp_in_nut(p: NutParams) -> np.ndarray:
@@ -424,7 +429,17 @@ def problem(*, arms: int = 1, weights_kg=(0.5, 1.0, 2.0, 3.0, 4.5), nut_torque_n
         name=name, arms=cell.arms, boxes=scene["boxes"], cylinders=(), objects=scene["objects"],
         initial=frozenset(initial), goal=frozenset({fact("nut_twisted")}),
         actions=tuple(_actions(arm_names, weights)), semantics=semantics, tag_order=TAG_ORDER,
-        description=f"nut torque {params.nut_torque_nm} N·m, {arms} arm(s), weights [{masses}] kg")
+        description=f"nut torque {params.nut_torque_nm} N·m, {arms} arm(s), weights [{masses}] kg",
+        object_shapes=_object_shapes(params, scene))
+
+
+def _object_shapes(p: NutParams, scene: dict) -> dict:
+    """Collision shapes of the movable bodies in their own frames: the nut (a cylinder), the
+    spanner and the weights (boxes centred on their frames). The beam is a fixed box."""
+    shapes = {"nut": (Cylinder("nut", np.eye(4), p.nut_radius_m, p.nut_height_m),)}
+    for obj, size in scene["sizes"].items():
+        shapes[obj] = (Box(obj, np.eye(4), size),)
+    return shapes
 
 
 def _rect_corners(center, yaw, half) -> np.ndarray:
@@ -603,6 +618,8 @@ def _keyframe(act: GroundAction, p: NutParams, scene: dict):
             def build(ctx):
                 target = spatial.compose(ctx.object_pose("spanner"), T_spanner_grasp)
                 ctx.gripper_at("grasp spanner handle", arm, target, either_closing_sign=True)
+                ctx.grasp(arm, "spanner", p.spanner_width_m / 2)
+                ctx.touch("spanner", "spanner_rack")
                 ctx.attach("spanner", arm)
             return build
 
@@ -616,10 +633,14 @@ def _keyframe(act: GroundAction, p: NutParams, scene: dict):
             ctx.equal(f"grasp {obj} on its faces", ca.sin(2 * yaw))
             offset = weight_grasp_offset_m(float(scene["sizes"][obj][2]))
             ctx.gripper_at(f"grasp {obj}", arm, spatial.compose(T_weight, common.top_grasp(offset, yaw)))
+            ctx.grasp(arm, obj, p.weight_footprint_m / 2)
+            ctx.touch(obj, "table")
             ctx.attach(obj, arm)
         return build
     if act.name == "place":
         def build(ctx):
+            ctx.touch(arm, obj)
+            ctx.touch(obj, "spanner_rack" if obj == "spanner" else "table")
             if obj == "spanner":  # back onto its rack, where it came from
                 ctx.pose_equal("spanner on its rack", ctx.object_pose("spanner"),
                                np.asarray(scene["objects"]["spanner"], dtype=float))
@@ -634,6 +655,8 @@ def _keyframe(act: GroundAction, p: NutParams, scene: dict):
         height = float(scene["sizes"][obj][2])
 
         def build(ctx):
+            ctx.touch(arm, obj)
+            ctx.touch(obj, "beam")
             T = _weight_in_beam(ctx, obj, T_world_beam)
             ctx.equal(f"{obj} upright on beam", T[:2, 2])
             ctx.at_least(f"{obj} upright branch", T[2, 2], 0.5)
@@ -649,6 +672,7 @@ def _keyframe(act: GroundAction, p: NutParams, scene: dict):
 
         def build(ctx):
             ctx.gripper_at("grasp beam handle", arm, T_target, either_closing_sign=True)
+            ctx.grasp(arm, "beam", p.beam_width_m / 2)
         return build
     if act.name in TWISTS:
         fixture = act.args[2]
@@ -658,8 +682,12 @@ def _keyframe(act: GroundAction, p: NutParams, scene: dict):
             if act.name == "finger_twist_nut":
                 target = spatial.compose(T_world_nut, tcp_in_nut(act.name, p)({"grasp_yaw": ctx.param("grasp_yaw")}))
                 ctx.gripper_at("fingers on nut", arm, target)
+                ctx.grasp(arm, "nut", p.nut_radius_m)
+                ctx.touch(arm, "beam")   # fingertips 5 mm above the beam: closer than the spheres resolve
             else:
                 ctx.object_at("spanner head on nut", "spanner", T_spanner_head(p), T_world_nut)
+                ctx.touch("spanner", "nut")    # the open-jaw head around the nut
+                ctx.touch("spanner", "beam")   # the head rests just above the beam
             if fixture.startswith("weight"):
                 T = _weight_in_beam(ctx, fixture, T_world_beam)
                 ctx.equal(f"{fixture} at the chosen position", T[0, 3] - ctx.param("weight_position_m"))

@@ -19,9 +19,16 @@ URDF_RELATIVE = Path("example-robot-data/robots/panda_description/urdf/panda.urd
 TCP_FRAME = "panda_hand_tcp"
 """Tool centre point between the fingertips, 0.1034 m from the hand flange (URDF)."""
 HAND_FRAME = "panda_hand"
+FINGERTIP_BEYOND_TCP_M = 0.00945
+"""Lowest point of the finger collision boxes past the TCP along the approach [m] (URDF)."""
+PALM_BEYOND_TCP_M = 0.0374
+"""Distance from the TCP back to the hand's outer face between the fingers [m] (lowest point of the
+hand's collision mesh, 0.0660 m from the hand frame, the TCP being at 0.1034 m)."""
 ARM_LINK_FRAMES = tuple(f"panda_link{i}" for i in range(8)) + (
     "panda_hand", "panda_leftfinger", "panda_rightfinger")
 FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
+FINGER_LINKS = ("panda_leftfinger", "panda_rightfinger")
+"""The left finger moves along +y of the hand frame as the hand opens, the right one along -y."""
 DEFAULT_FINGER_OPENING_M = 0.04
 """Each finger's travel from the centre [m] (URDF range 0 to 0.04)."""
 

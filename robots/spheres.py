@@ -38,7 +38,7 @@ SPHERES_PER_LINK: Mapping[str, int] = {
     "panda_link5": 5,
     "panda_link6": 4,
     "panda_link7": 3,
-    "panda_hand": 4,
+    "panda_hand": 8,
     "panda_leftfinger": 2,
     "panda_rightfinger": 2,
 }

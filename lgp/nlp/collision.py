@@ -1,110 +1,233 @@
-"""Collision terms of the NLPs: arm link spheres against the top of the support the arms stand
-on (``Problem.support``, a half-space), the scene's other boxes and cylinders, and the other
-arm's spheres.
+"""Collision terms of the NLPs: every body collides unless the step declares the contact.
 
-Every row is ``>= 0`` when clear. Table rows are linear in the sphere heights; box, cylinder
-and arm-arm rows are squared distances minus squared radii [m²], continuously differentiable,
-and marked lazy (the solver adds only those a solution comes close to).
+Moving bodies are spheres: each arm's link spheres (its fingers shifted to their travel) and the
+covering spheres of every object a hand holds (``lgp.geometry.object_spheres``), carried at the
+grasp. Obstacles are exact shapes: the top of the support the arms stand on
+(``Problem.support``, a half-space), the scene's other boxes and cylinders, and the shapes of
+every movable object at its current pose (symbolic where the NLP chooses it). Pairs:
+
+* an acting arm's spheres against the support top, every box, cylinder and object shape
+  (its hand and fingers skip the objects it touches by declaration, and the object it holds);
+* the objects it holds against the support, every box, cylinder, other object and the other
+  arms' spheres (skipping the bodies they touch by declaration);
+* its spheres against the other arms' spheres (hand against hand excepted: hands meet at a
+  shared object by design; the mesh verification checks that pair).
+
+Every row is ``>= 0`` when the pair keeps ``clearance_m``. Support rows are linear in the sphere
+heights; the others are squared distances minus squared (radius + clearance) [m²],
+continuously differentiable, and lazy (the solver adds only those a solution comes close to).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import casadi as ca
 import numpy as np
 
-SPHERE_CLEARANCE_M = 0.0
-"""Required gap between collision spheres and the table top, boxes, cylinders or the other
-arm's spheres [m]."""
+from lgp import geometry, spatial
 
 
-def collision_rows(problem, functions: dict, q_by_arm: dict, acting) -> list[tuple[str, ca.SX, bool]]:
-    """(name, rows, lazy) for the ``acting`` arms at configurations ``q_by_arm`` (every arm's,
-    SX or DM); ``functions`` maps arm names to ``lgp.nlp.keyframes.ArmFunctions``."""
+@dataclass(frozen=True)
+class World:
+    """What the collision rows of one set of configurations see.
+
+    ``q`` holds every arm's configuration [rad] (SX or DM), ``opening_m`` each arm's finger
+    travel [m], ``poses`` T_world_obj of every object no hand holds, ``held`` maps a held
+    object to (arm, T_tcp_obj). ``touch`` holds declared contacts: (arm, obj) lets that arm's
+    hand and fingers touch ``obj``; (obj, body) lets a held object touch a box or object.
+    """
+
+    q: dict
+    opening_m: dict
+    poses: dict
+    held: dict = field(default_factory=dict)
+    touch: frozenset = frozenset()
+
+    def pose(self, functions: dict, obj: str):
+        """T_world_obj of ``obj``, held ones at their hand's TCP."""
+        if obj in self.held:
+            arm, T_tcp_obj = self.held[obj]
+            return spatial.compose(functions[arm].tcp(self.q[arm]), T_tcp_obj)
+        return self.poses[obj]
+
+
+def collision_rows(problem, functions: dict, world: World, acting, clearance_m: float = 0.0
+                   ) -> list[tuple[str, ca.SX, bool]]:
+    """(name, rows, lazy) for the ``acting`` arms in ``world``; ``functions`` maps arm names to
+    ``lgp.nlp.keyframes.ArmFunctions``."""
     out = []
-    table_top_z = max((b.T_world_box[2, 3] + b.size_m[2] / 2 for b in problem.boxes
-                       if b.name == problem.support), default=None)
-    centers = {name: f.sphere_centers(q_by_arm[name]) for name, f in functions.items()
-               if f.sphere_centers is not None}   # heights for the table rows; keys: arms with spheres
+    support = next((b for b in problem.boxes if b.name == problem.support), None)
+    support_top_z = None if support is None else support.T_world_box[2, 3] + support.size_m[2] / 2
     for arm in acting:
-        if arm not in centers:
-            continue
         f = functions[arm]
-        radii = f.sphere_radii + SPHERE_CLEARANCE_M
-        if table_top_z is not None:
-            mask = np.flatnonzero(f.sphere_table_mask)
-            z = centers[arm][2, mask.tolist()].T
-            out.append((f"{arm} spheres above table", z - (table_top_z + radii[mask]), False))
-        q = q_by_arm[arm]
+        if f.sphere_centers is None:
+            continue
+        q, w = world.q[arm], world.opening_m[arm]
+        centers = f.sphere_centers(q, w)
+        radii = f.sphere_radii + clearance_m
+        if support_top_z is not None:
+            mask = np.flatnonzero(f.sphere_table_mask).tolist()
+            out.append((f"{arm} spheres above {support.name}",
+                        centers[2, mask].T - (support_top_z + radii[mask]), False))
         for box in problem.boxes:
             if box.name != problem.support:
-                rows = _function(f, ("box", box.name), lambda f=f, radii=radii, box=box: sphere_box_rows(
-                    f.sphere_centers(f.kin.q), radii, box))(q)
+                skip_hand = (arm, box.name) in world.touch
+                rows = _arm_function(f, ("box", box.name, clearance_m, skip_hand), lambda f=f, box=box, s=skip_hand:
+                                     sphere_box_rows(*_masked(f, clearance_m, s), box))(q, w)
                 out.append((f"{arm} clear of {box.name}", rows, True))
-        for cylinder in problem.cylinders:
-            rows = _function(f, ("cylinder", cylinder.name), lambda f=f, radii=radii, c=cylinder: sphere_cylinder_rows(
-                f.sphere_centers(f.kin.q), radii, c))(q)
-            out.append((f"{arm} clear of {cylinder.name}", rows, True))
-        for other in centers:
-            if other != arm:
-                out.append((f"{arm} clear of {other}", _pair_function(f, functions[other])(q, q_by_arm[other]), True))
+        for cyl in problem.cylinders:
+            rows = _arm_function(f, ("cylinder", cyl.name, clearance_m), lambda f=f, c=cyl: sphere_cylinder_rows(
+                f.sphere_centers(f.kin.q, f.w), f.sphere_radii + clearance_m, c))(q, w)
+            out.append((f"{arm} clear of {cyl.name}", rows, True))
+        for obj, shapes in problem.object_shapes.items():
+            if world.held.get(obj, (None,))[0] == arm:
+                continue
+            # another arm's load is skipped by this hand like that arm's own hand (meshes verify it)
+            skip_hand = (arm, obj) in world.touch or obj in world.held
+            T = world.pose(functions, obj)
+            for shape in shapes:
+                rows = _object_function(f, shape, clearance_m, skip_hand)(q, w, ca.vec(T))
+                if rows.numel():
+                    out.append((f"{arm} clear of {obj} {shape.name}", rows, True))
+        for other, fo in functions.items():
+            if other != arm and fo.sphere_centers is not None:
+                rows = _pair_function(f, fo, clearance_m)(q, w, world.q[other], world.opening_m[other])
+                out.append((f"{arm} clear of {other}", rows, True))
+        for obj, (holder, _) in world.held.items():
+            if holder == arm:
+                out += _held_rows(problem, functions, world, arm, obj, clearance_m, support, support_top_z)
     return out
 
 
-def _function(f, key, build_rows) -> ca.Function:
-    """q -> rows, built once per arm model (cached on its ``ArmFunctions``) and composed into
-    every NLP as a call, so that building an NLP does not rebuild the sphere expressions."""
+def _held_rows(problem, functions, world: World, arm: str, obj: str, clearance_m: float, support,
+               support_top_z) -> list[tuple[str, ca.SX, bool]]:
+    """Rows of the object ``obj`` that ``arm`` holds against everything but that arm."""
+    local, radii = geometry.object_spheres(problem.object_shapes.get(obj, ()))
+    if not len(radii):
+        return []
+    T = world.pose(functions, obj)
+    centers = ca.mtimes(T[:3, :3], ca.DM(local.T)) + ca.repmat(T[:3, 3], 1, len(radii))
+    padded = radii + clearance_m
+    out = []
+    touching = {b for a, b in world.touch if a == obj}
+    if support_top_z is not None and support.name not in touching:
+        out.append((f"{obj} held by {arm} above {support.name}", centers[2, :].T - (support_top_z + padded), True))
+    for box in problem.boxes:
+        if box.name != problem.support and box.name not in touching:
+            out.append((f"{obj} held by {arm} clear of {box.name}", sphere_box_rows(centers, padded, box), True))
+    for cyl in problem.cylinders:
+        out.append((f"{obj} held by {arm} clear of {cyl.name}", sphere_cylinder_rows(centers, padded, cyl), True))
+    for other, shapes in problem.object_shapes.items():
+        if other == obj or other in touching:
+            continue
+        T_other = world.pose(functions, other)
+        for shape in shapes:
+            out.append((f"{obj} held by {arm} clear of {other} {shape.name}",
+                        shape_rows(centers, padded, shape, T_other), True))
+    for other, fo in functions.items():
+        if other != arm and fo.sphere_centers is not None:
+            # the other arm's hand is skipped like hand against hand (meshes verify it)
+            keep = np.flatnonzero(~fo.sphere_base_mask & ~fo.sphere_hand_mask).tolist()
+            theirs = fo.sphere_centers(world.q[other], world.opening_m[other])[:, keep]
+            out.append((f"{obj} held by {arm} clear of {other}",
+                        sphere_pair_rows(centers, padded, theirs, fo.sphere_radii[keep]), True))
+    return out
+
+
+def _arm_function(f, key, build_rows) -> ca.Function:
+    """(q, opening) -> rows, built once per arm model (cached on its ``ArmFunctions``) and
+    composed into every NLP as a call, so that building an NLP does not rebuild the sphere
+    expressions."""
     if key not in f.collision_cache:
-        f.collision_cache[key] = ca.Function("_".join(map(str, key)), [f.kin.q], [build_rows()])
+        f.collision_cache[key] = ca.Function(f"{key[0]}_rows", [f.kin.q, f.w], [build_rows()])
     return f.collision_cache[key]
 
 
-def _pair_function(f, fo) -> ca.Function:
-    """(q, q_other) -> the arm-arm rows of ``f``'s arm against ``fo``'s, built once."""
-    key = ("pair", fo.arm.name)
+def _masked(f, clearance_m: float, skip_hand: bool):
+    """(centres, padded radii) of the arm's spheres as functions of (q, opening), without the
+    hand and fingers if ``skip_hand``."""
+    keep = np.flatnonzero(~f.sphere_hand_mask if skip_hand else np.ones_like(f.sphere_hand_mask)).tolist()
+    return f.sphere_centers(f.kin.q, f.w)[:, keep], f.sphere_radii[keep] + clearance_m
+
+
+def _object_function(f, shape, clearance_m: float, skip_hand: bool) -> ca.Function:
+    """(q, opening, vec(T_world_obj)) -> rows of the arm's spheres (without its hand and fingers
+    if ``skip_hand``) against one object shape, built once per arm and shape."""
+    key = ("object", id(shape), clearance_m, skip_hand)
     if key not in f.collision_cache:
-        q_other = ca.SX.sym("q_other", fo.kin.nq)
-        rows = _sphere_pair_rows(f, fo, f.sphere_centers(f.kin.q), fo.sphere_centers(q_other))
-        f.collision_cache[key] = ca.Function(f"pair_{fo.arm.name}", [f.kin.q, q_other], [rows])
+        T_vec = ca.SX.sym("T_world_obj", 16)
+        centers, radii = _masked(f, clearance_m, skip_hand)
+        rows = shape_rows(centers, radii, shape, ca.reshape(T_vec, 4, 4))
+        f.collision_cache[key] = (shape, ca.Function("object_rows", [f.kin.q, f.w, T_vec], [rows]))
+    return f.collision_cache[key][1]
+
+
+def _pair_function(f, fo, clearance_m: float) -> ca.Function:
+    """(q, opening, q_other, opening_other) -> the arm-arm rows of ``f``'s arm against ``fo``'s,
+    built once."""
+    key = ("pair", fo.arm.name, clearance_m)
+    if key not in f.collision_cache:
+        q_other, w_other = ca.SX.sym("q_other", fo.kin.nq), ca.SX.sym("w_other")
+        a_all, b_all = f.sphere_centers(f.kin.q, f.w), fo.sphere_centers(q_other, w_other)
+        na, nb = a_all.shape[1], b_all.shape[1]
+        i, j = np.meshgrid(np.arange(na), np.arange(nb))
+        i, j = i.ravel(), j.ravel()
+        keep = ~(f.sphere_hand_mask[i] & fo.sphere_hand_mask[j]) & ~f.sphere_base_mask[i] & ~fo.sphere_base_mask[j]
+        rows = _pairs(a_all, b_all, i[keep], j[keep], f.sphere_radii[i[keep]] + fo.sphere_radii[j[keep]] + clearance_m)
+        f.collision_cache[key] = ca.Function(f"pair_{fo.arm.name}", [f.kin.q, f.w, q_other, w_other], [rows])
     return f.collision_cache[key]
 
 
-def _sphere_pair_rows(f, fo, a_all: ca.SX, b_all: ca.SX) -> ca.SX:
-    """Squared centre distance minus squared radius sum for the sphere pairs of two arms,
-    except hand-or-finger against hand-or-finger (hands meet at shared objects by design) and
-    the base spheres (``sphere_base_mask``)."""
-    na, nb = a_all.shape[1], b_all.shape[1]
-    # column j * na + i pairs sphere i of the first arm with sphere j of the second
-    diff = ca.repmat(a_all, 1, nb) - ca.kron(b_all, ca.DM.ones(1, na))
-    i, j = np.meshgrid(np.arange(na), np.arange(nb))
+def _pairs(a: ca.SX, b: ca.SX, i: np.ndarray, j: np.ndarray, radius_sum: np.ndarray) -> ca.SX:
+    diff = a[:, i.tolist()] - b[:, j.tolist()]
+    return (ca.sum1(diff ** 2) - ca.DM(radius_sum).T ** 2).T
+
+
+def sphere_pair_rows(a: ca.SX, radii_a: np.ndarray, b: ca.SX, radii_b: np.ndarray) -> ca.SX:
+    """Squared centre distance minus squared radius sum of every sphere of ``a`` (3, na) with
+    every sphere of ``b`` (3, nb) [m²]."""
+    i, j = np.meshgrid(np.arange(a.shape[1]), np.arange(b.shape[1]))
     i, j = i.ravel(), j.ravel()
-    keep = ~(f.sphere_hand_mask[i] & fo.sphere_hand_mask[j]) & ~f.sphere_base_mask[i] & ~fo.sphere_base_mask[j]
-    columns = np.flatnonzero(keep).tolist()
-    radius_sum = f.sphere_radii[i[keep]] + fo.sphere_radii[j[keep]] + SPHERE_CLEARANCE_M
-    return (ca.sum1(diff[:, columns] ** 2) - ca.DM(radius_sum).T ** 2).T
+    return _pairs(a, b, i, j, radii_a[i] + radii_b[j])
 
 
-def sphere_box_rows(centers_world: ca.SX, radii_m: np.ndarray, box) -> ca.SX:
+def shape_rows(centers_world, radii_m: np.ndarray, shape, T_world_parent) -> ca.SX:
+    """Rows of spheres against a Box or Cylinder given in a parent frame at ``T_world_parent``."""
+    if hasattr(shape, "size_m"):
+        return sphere_box_rows(centers_world, radii_m, shape, spatial.compose(T_world_parent, ca.DM(shape.T_world_box)))
+    return sphere_cylinder_rows(centers_world, radii_m, shape,
+                                spatial.compose(T_world_parent, ca.DM(shape.T_world_cylinder)))
+
+
+def _local(centers_world, T):
+    R, t = T[:3, :3], T[:3, 3]
+    return ca.mtimes(R.T, centers_world - ca.repmat(t, 1, centers_world.shape[1]))
+
+
+def sphere_box_rows(centers_world: ca.SX, radii_m: np.ndarray, box, T_world_box=None) -> ca.SX:
     """One row per sphere: (squared distance from its centre to the box) − radius² [m²].
 
     With the centre in box coordinates ``p`` and half sizes ``h``, the distance is
     ``|max(|p| − h, 0)|``; the squared form is continuously differentiable (>= 0: clear).
+    ``T_world_box`` (SX or DM) overrides ``box.T_world_box``.
     """
-    R, t = ca.DM(box.T_world_box[:3, :3]), ca.DM(box.T_world_box[:3, 3])
-    local = ca.mtimes(R.T, centers_world - ca.repmat(t, 1, centers_world.shape[1]))
+    T = ca.DM(box.T_world_box) if T_world_box is None else T_world_box
+    local = _local(centers_world, T)
     half = ca.repmat(ca.DM(box.size_m / 2.0), 1, centers_world.shape[1])
     outside = ca.fmax(ca.fabs(local) - half, 0.0)
     return (ca.sum1(outside ** 2) - ca.DM(radii_m).T ** 2).T
 
 
-def sphere_cylinder_rows(centers_world: ca.SX, radii_m: np.ndarray, cylinder) -> ca.SX:
+def sphere_cylinder_rows(centers_world: ca.SX, radii_m: np.ndarray, cylinder, T_world_cylinder=None) -> ca.SX:
     """One row per sphere: (squared distance from its centre to the cylinder) − radius² [m²].
 
     In cylinder coordinates (axis z, centred), with radial distance ρ from the axis, the
-    distance is ``|(max(ρ − R, 0), max(|z| − H/2, 0))|``.
+    distance is ``|(max(ρ − R, 0), max(|z| − H/2, 0))|``. ``T_world_cylinder`` (SX or DM)
+    overrides ``cylinder.T_world_cylinder``.
     """
-    T = cylinder.T_world_cylinder
-    R, t = ca.DM(T[:3, :3]), ca.DM(T[:3, 3])
-    local = ca.mtimes(R.T, centers_world - ca.repmat(t, 1, centers_world.shape[1]))
+    T = ca.DM(cylinder.T_world_cylinder) if T_world_cylinder is None else T_world_cylinder
+    local = _local(centers_world, T)
     rho = ca.sqrt(local[0, :] ** 2 + local[1, :] ** 2 + 1e-12)
     radial = ca.fmax(rho - cylinder.radius_m, 0.0)
     axial = ca.fmax(ca.fabs(local[2, :]) - cylinder.height_m / 2.0, 0.0)

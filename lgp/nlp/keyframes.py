@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from lgp import robustness, spatial
+from lgp import geometry, robustness, spatial
 from lgp.errors import ModelError
 from lgp.kinematics import ArmKinematics
 from lgp.logic import Skeleton
@@ -37,6 +37,9 @@ from lgp.nlp import collision
 from lgp.problem import Problem
 
 log = logging.getLogger(__name__)
+
+MOVE_ACTIONS = ("move", "move_holding")
+"""Actions that move one arm (its first argument) between keyframes."""
 
 CONSTRAINT_TOLERANCE = 1e-6
 """Largest violation [m, rad, margin units] accepted from IPOPT as feasible."""
@@ -73,24 +76,33 @@ class ArmFunctions:
         self.jacobian_local = self.kin.jacobian_function(arm.tcp_frame, "local")
         self.gravity = self.kin.gravity_function()
         joints = self.kin.joint_pose_exprs()
+        self.w = ca.SX.sym("opening")
+        """Finger travel from the centre [m]: the finger spheres move with it."""
         centers, radii, on_table, between_arms, near_base = [], [], [], [], []
         for link in arm.spheres:
+            shift = geometry.finger_shift_in_joint(arm, link.link_name, 1.0) - geometry.finger_shift_in_joint(
+                arm, link.link_name, 0.0)   # displacement per metre of travel, in the joint frame
             for c, r in zip(link.centers_m, link.radii_m, strict=True):
-                centers.append(spatial.transform_point(joints[link.joint_id], ca.DM(c)))
+                offset = ca.DM(c) + ca.DM(shift) * (self.w - arm.finger_geometry_opening_m)
+                centers.append(spatial.transform_point(joints[link.joint_id], offset))
                 radii.append(float(r))
-                on_table.append(link.joint_id >= 2 and "finger" not in link.link_name)
-                between_arms.append("finger" not in link.link_name and "hand" not in link.link_name)
+                is_hand = geometry.finger_sign(arm, link.link_name) != 0.0 or link.link_name == arm.hand_frame
+                on_table.append(link.joint_id >= 2 and geometry.finger_sign(arm, link.link_name) == 0.0)
+                between_arms.append(not is_hand)
                 near_base.append(link.joint_id <= 1)
-        self.sphere_centers = ca.Function("spheres", [self.kin.q], [ca.horzcat(*centers)]) if centers \
+        self.sphere_centers = ca.Function("spheres", [self.kin.q, self.w], [ca.horzcat(*centers)]) if centers \
             else None
         self.sphere_radii = np.array(radii)
         self.sphere_table_mask = np.array(on_table, dtype=bool)
         self.sphere_hand_mask = ~np.array(between_arms, dtype=bool)
+        """Hand and finger spheres: not checked against the other arm's hand and fingers, which
+        they meet at shared objects by design (held bottle, cap), nor against an object the
+        step declares they touch."""
         self.sphere_base_mask = np.array(near_base, dtype=bool)
         """Spheres of the base and first link: they turn in place at the base and are left out
         of the arm-arm rows (the cell's bases stand far apart; verification checks the meshes)."""
-        """Hand and finger spheres: not checked against the other arm's hand and fingers, which
-        they meet at shared objects by design (held bottle, cap)."""
+        self.open_m = arm.finger_max_opening_m
+        """Finger travel of an empty hand [m]."""
         self.collision_cache: dict[tuple, ca.Function] = {}
         """Collision-row Functions of this arm, built on first use (see lgp.nlp.collision)."""
         self.lower = np.asarray(arm.model.lowerPositionLimit, dtype=float)
@@ -130,6 +142,26 @@ class StepContext:
         self._nlp.object_events.append((self.step, "detach", obj, arm, pose))
         self._nlp.attached.pop(obj, None)
         self._nlp.poses[obj] = pose
+
+    def grasp(self, arm: str, obj: str, opening_m: float) -> None:
+        """``arm``'s fingers close on ``obj`` at this keyframe, each at travel ``opening_m`` [m]
+        from the centre (the object's half width between the pads): a declared contact."""
+        self._nlp.step_touch.add((arm, obj))
+        self._nlp.step_opening[arm] = float(opening_m)
+        self._nlp.step_grasped.add(arm)
+
+    def touch(self, a: str, b: str) -> None:
+        """Declare a contact of this keyframe: (arm, obj) lets the arm's hand and fingers touch
+        ``obj``; (obj, body) lets ``obj`` (held or placed) touch a box or another object."""
+        self._nlp.step_touch.add((a, b))
+
+    def set_opening(self, arm: str, opening_m: float) -> None:
+        """Finger travel of ``arm`` at this keyframe [m] (e.g. closed fingertips for a push)."""
+        self._nlp.step_opening[arm] = float(opening_m)
+
+    def set_pose(self, obj: str, T_world_obj) -> None:
+        """Move an object that no hand holds (e.g. vise jaws closing) to ``T_world_obj``."""
+        self._nlp.poses[obj] = T_world_obj
 
     def set_task_frame(self, T_world_task) -> None:
         """Pose of the frame the task wrench is given in; chains read every arm's TCP in it."""
@@ -205,6 +237,17 @@ class KeyframeNlp:
     object_events: list = field(default_factory=list)    # (step, "attach"|"detach", obj, arm, T_world_obj)
     object_targets: list = field(default_factory=list)   # (step, obj, name, T_obj_point, T_target, upright)
     step_object_poses: dict = field(default_factory=dict)  # step -> {obj: T_world_obj after the step}
+    approaches: list = field(default_factory=list)   # (step, arm, "pre" | "post", variable name)
+    move_worlds: dict = field(default_factory=dict)  # move step -> collision.World during the move
+    opening: dict = field(default_factory=dict)      # arm -> finger travel while it stands [m]
+    moving_opening: dict = field(default_factory=dict)  # arm -> finger travel during its next move [m]
+    step_touch: set = field(default_factory=set)     # contacts declared by the current step
+    step_touches: dict = field(default_factory=dict)  # step -> the contacts it declared (frozenset)
+    contact_worlds: dict = field(default_factory=dict)  # (step, arm) -> collision.World at the keyframe
+    grasps: list = field(default_factory=list)   # (step, arm, obj, finger travel [m]): fingers closed on obj
+    step_opening: dict = field(default_factory=dict)  # arm -> finger travel at the current keyframe
+    step_grasped: set = field(default_factory=set)   # arms whose fingers close at the current keyframe
+    clearance_m: float = 0.0
     cache: dict = field(default_factory=dict, repr=False)  # step -> seeding solver; "g" -> constraint Function
 
     def variable(self, name: str, size: int, lower, upper, initial) -> ca.SX:
@@ -271,7 +314,7 @@ pre-check's (most stable or most robust) choice unless the geometry needs otherw
 
 
 def build(problem: Problem, skeleton: Skeleton, functions: dict, force_choices: dict,
-          surrogate_sigmas: dict | None = None) -> KeyframeNlp:
+          surrogate_sigmas: dict | None = None, clearance_m: float = 0.0) -> KeyframeNlp:
     """Build the keyframe NLP of ``skeleton``.
 
     ``functions`` maps arm names to ``ArmFunctions``. ``force_choices[step]`` holds the
@@ -281,19 +324,27 @@ def build(problem: Problem, skeleton: Skeleton, functions: dict, force_choices: 
     ``surrogate_sigmas[step]``, in robust mode, maps chain joint labels to the std of their
     margin [margin units]; each such margin then adds ``−log Φ(m / σ)`` to the cost.
     """
-    nlp = KeyframeNlp(problem, skeleton, functions)
+    nlp = KeyframeNlp(problem, skeleton, functions, clearance_m=clearance_m)
     nlp.current_q = {a.name: ca.SX(ca.DM(a.q_home)) for a in problem.arms}
     nlp.poses = {k: ca.DM(np.asarray(v, dtype=float)) for k, v in problem.objects.items()}
-    last_q: dict[str, ca.SX] = {}
-    for step, (act, state) in enumerate(zip(skeleton.actions, skeleton.states, strict=False)):
-        sem = problem.semantics(act, state)
+    nlp.opening = {name: f.open_m for name, f in functions.items()}
+    nlp.moving_opening = dict(nlp.opening)
+    sems = [problem.semantics(act, state) for act, state in zip(skeleton.actions, skeleton.states, strict=False)]
+    q_vars = {}
+    for step, sem in enumerate(sems):
         for arm in sem.arms:
             f = functions[arm]
-            q = nlp.variable(f"q_{arm}_s{step}", f.arm.nq, f.lower, f.upper, f.arm.q_home)
-            nlp.current_q[arm] = q
+            q_vars[(step, arm)] = nlp.variable(f"q_{arm}_s{step}", f.arm.nq, f.lower, f.upper, f.arm.q_home)
             nlp.keyframes.append((step, arm, f"q_{arm}_s{step}"))
-            previous = last_q.get(arm, ca.DM(f.arm.q_home))
-            nlp.cost += ca.sumsqr(q - previous)
+    moves = {step: act.args[0] for step, act in enumerate(skeleton.actions) if act.name in MOVE_ACTIONS}
+    last_q: dict[str, ca.SX] = {}
+    for step, (act, sem) in enumerate(zip(skeleton.actions, sems, strict=False)):
+        if step in moves:
+            _enter_move(nlp, step, moves[step], q_vars)
+        for arm in sem.arms:
+            q = q_vars[(step, arm)]
+            nlp.current_q[arm] = q
+            nlp.cost += ca.sumsqr(q - last_q.get(arm, ca.DM(functions[arm].arm.q_home)))
             last_q[arm] = q
         chosen = force_choices.get(step, {})
         all_symbolic = all(j.symbolic for c in sem.chains for j in c.joints)
@@ -309,14 +360,87 @@ def build(problem: Problem, skeleton: Skeleton, functions: dict, force_choices: 
         if sem.arms and sem.keyframe is None:
             raise ModelError(f"step {step} {act.label}: the domain gives no keyframe constraints "
                              "for this action, so its configurations cannot be planned")
+        before = _world(nlp)
+        nlp.step_touch, nlp.step_opening, nlp.step_grasped = set(), {}, set()
         if sem.keyframe is not None:
             sem.keyframe(ctx)
         if sem.forceful:
             _add_chain_constraints(nlp, ctx, sem, params, (surrogate_sigmas or {}).get(step, {}))
-        if sem.arms:
-            _add_collisions(nlp, step, act.label, sem.arms)
+        for arm in sem.arms:
+            moves_later = any(s > step and a == arm for s, a in moves.items())
+            _add_arm_keyframe(nlp, ctx, arm, before, moves_later)
         nlp.step_object_poses[step] = {obj: nlp.object_pose(obj) for obj in nlp.poses}
     return nlp
+
+
+APPROACH_DISTANCE_M = 0.05
+"""Distance of the pre-contact and post-contact configurations from the contact [m]: back
+along the approach axis (TCP -z) for an empty hand, straight up for a hand holding an object."""
+APPROACH_WEIGHT = 0.1
+"""Weight of ``|q_pre - q|²`` (and post) in the cost: keeps the approach a short joint motion."""
+
+
+def _world(nlp: KeyframeNlp, opening: dict | None = None, touch=frozenset()) -> collision.World:
+    """The collision world of the NLP's current state (object poses, held objects)."""
+    poses = {obj: T for obj, T in nlp.poses.items() if obj not in nlp.attached}
+    return collision.World(dict(nlp.current_q), dict(opening or nlp.opening), poses, dict(nlp.attached), frozenset(touch))
+
+
+def _enter_move(nlp: KeyframeNlp, step: int, arm: str, q_vars: dict) -> None:
+    """A move of ``arm``: record the world it moves through, then put the arm where the move
+    ends (its next keyframe), where it stands for the steps until that keyframe."""
+    nlp.move_worlds[step] = _world(nlp, {**nlp.opening, arm: nlp.moving_opening[arm]})
+    later = sorted(s for (s, a) in q_vars if a == arm and s > step)
+    if later:
+        nlp.current_q[arm] = q_vars[(later[0], arm)]
+    nlp.opening[arm] = nlp.moving_opening[arm]
+
+
+def _offset_target(T_contact, holding: bool):
+    """T_world_tcp of a pre- or post-contact pose: lifted if holding, else backed off along the
+    approach axis."""
+    if holding:
+        return spatial.compose(ca.DM(spatial.translation(np.array([0.0, 0.0, APPROACH_DISTANCE_M]))), T_contact)
+    return spatial.compose(T_contact, ca.DM(spatial.translation(np.array([0.0, 0.0, -APPROACH_DISTANCE_M]))))
+
+
+def _add_arm_keyframe(nlp: KeyframeNlp, ctx: StepContext, arm: str, before, moves_later: bool) -> None:
+    """Collision rows of ``arm``'s contact configuration, and its pre-contact configuration (and
+    post-contact one if the arm moves again) with their pose equalities and collision rows."""
+    f = nlp.functions[arm]
+    holds_after = any(a == arm for a, _ in nlp.attached.values())
+    holds_before = any(a == arm for a, _ in before.held.values())
+    contact_opening = nlp.step_opening.get(arm, nlp.opening[arm])
+    pre_opening = nlp.opening[arm] if arm in nlp.step_grasped else contact_opening
+    post_opening = contact_opening if holds_after else f.open_m
+    touch = frozenset(nlp.step_touch)
+    nlp.step_touches[ctx.step] = touch
+    contact = _world(nlp, {**nlp.opening, arm: contact_opening}, touch)
+    nlp.contact_worlds[(ctx.step, arm)] = contact
+    if arm in nlp.step_grasped:
+        nlp.grasps.extend((ctx.step, arm, obj, contact_opening) for a, obj in touch if a == arm)
+    _add_collisions(nlp, ctx.step, ctx.action, contact, arm, "")
+    q = nlp.current_q[arm]
+    T_contact = f.tcp(q)
+    configs = [("pre", before, pre_opening, holds_before)]
+    if moves_later:
+        configs.append(("post", contact, post_opening, holds_after))
+    for kind, world, opening, holding in configs:
+        name = f"q_{kind}_{arm}_s{ctx.step}"
+        q_k = nlp.variable(name, f.arm.nq, f.lower, f.upper, f.arm.q_home)
+        nlp.approaches.append((ctx.step, arm, kind, name))
+        nlp.cost += APPROACH_WEIGHT * ca.sumsqr(q_k - q)
+        ctx.pose_equal(f"{kind}-contact pose of {arm}", f.tcp(q_k), _offset_target(T_contact, holding))
+        held = {o for o, (a, _) in world.held.items() if a == arm}
+        k_touch = frozenset((a, b) for a, b in touch if a in held)
+        k_world = _replace_world(world, arm, q_k, opening, k_touch)
+        _add_collisions(nlp, ctx.step, ctx.action, k_world, arm, f"{kind}-contact ")
+    nlp.opening[arm] = contact_opening
+    nlp.moving_opening[arm] = post_opening
+
+
+def _replace_world(world: collision.World, arm: str, q, opening: float, touch) -> collision.World:
+    return collision.World({**world.q, arm: q}, {**world.opening_m, arm: opening}, world.poses, world.held, touch)
 
 
 def _add_chain_constraints(nlp: KeyframeNlp, ctx: StepContext, sem, params: dict, sigmas: dict) -> None:
@@ -346,9 +470,9 @@ def _add_chain_constraints(nlp: KeyframeNlp, ctx: StepContext, sem, params: dict
                     nlp.cost += ca.sum1(ca.vec(robustness.surrogate_cost(margin, sigma)))
 
 
-def _add_collisions(nlp: KeyframeNlp, step: int, label: str, acting: tuple[str, ...]) -> None:
-    for name, expr, lazy in collision.collision_rows(nlp.problem, nlp.functions, nlp.current_q, acting):
-        nlp.add(step, label, name, expr, 0.0, ca.inf, lazy=lazy)
+def _add_collisions(nlp: KeyframeNlp, step: int, label: str, world, arm: str, prefix: str) -> None:
+    for name, expr, lazy in collision.collision_rows(nlp.problem, nlp.functions, world, (arm,), nlp.clearance_m):
+        nlp.add(step, label, prefix + name, expr, 0.0, ca.inf, lazy=lazy)
 
 
 @dataclass(frozen=True)
@@ -363,6 +487,8 @@ class KeyframeSolution:
     params: dict           # "name_s<step>" -> value
     starts: int
     solve_time_s: float
+    approaches: dict = field(default_factory=dict)
+    """(step, arm, "pre" | "post") -> the pre-/post-contact configuration [rad]."""
 
 
 def variable_step(name: str) -> tuple[str, int]:
@@ -429,6 +555,11 @@ def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, 
                     pa, pb = previous[arm]
                     guess[a:b] = guess[pa:pb]
                 previous[arm] = (a, b)
+        for step_, arm, _, var in nlp.approaches:   # approaches start at their contact configuration
+            if step_ == step and var in blocks:
+                a, b, _ = blocks[var]
+                ka, kb, _ = blocks[f"q_{arm}_s{step}"]
+                guess[a:b] = guess[ka:kb]
         if step not in nlp.cache:
             nlp.cache[step] = _seed_solver(nlp, blocks, step)
         entry = nlp.cache[step]
@@ -559,5 +690,6 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: float | No
         i += n
     for step, arm, var in nlp.keyframes:
         configurations[(step, arm)] = np.asarray(params.pop(var))
+    approaches = {(step, arm, kind): np.asarray(params.pop(var)) for step, arm, kind, var in nlp.approaches}
     return KeyframeSolution(feasible, xv, -neg_f, tuple(violations), configurations, params,
-                            attempt + 1, time.perf_counter() - t0)
+                            attempt + 1, time.perf_counter() - t0, approaches)

@@ -1,56 +1,114 @@
 """Path NLP: a collision-free joint-space path for every move of a solved plan.
 
-Each ``move``/``move_holding`` step of an arm runs from that arm's configuration before the
-step (its previous keyframe, or home) to its configuration at its next keyframe. The path is
-``waypoints`` configurations [rad] with both ends fixed; the interior ones are variables within
-the joint limits, kept clear of the table, the scene's boxes and cylinders and the other arms
-(standing at their configurations during the step), at the smallest sum of squared steps.
-The straight line in joint space is that optimum whenever it is clear, so it is checked first;
-otherwise the NLP is warm-started from it and solved with the keyframe solver. Held objects
-are not collision bodies (a known limitation).
+A move of an arm runs from its configuration before the step (its previous keyframe, or home)
+to its next keyframe, through the post-contact configuration of its previous action (the
+retreat) and the pre-contact configuration of its next one (the approach), both from the
+keyframe NLP. Between those two the path has ``waypoints`` configurations [rad]: the interior
+ones are variables within the joint limits, kept clear of everything in the world the move
+sees (``KeyframeNlp.move_worlds``: other arms where they stand, objects where they are, the
+object the arm carries), at the smallest sum of squared steps. The straight joint-space line
+is that optimum whenever it is clear, so it is tried first.
+
+Motion is checked between configurations: every segment is sampled so that no point of the
+arm or its load moves more than ``max_step_m`` between samples (``dense_samples``), and the
+sphere model is evaluated at every sample. A path that fails there gets twice the waypoints
+and is solved again (``REFINEMENTS`` times); a path that cannot be made clear is returned
+infeasible with the pair and the sample that collide.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from lgp.logic import Skeleton
 from lgp.nlp import collision
-from lgp.nlp.keyframes import KeyframeNlp, solve
-from lgp.problem import Problem
+from lgp.nlp.keyframes import MOVE_ACTIONS, KeyframeNlp, KeyframeSolution, solve
 
-MOVE_ACTIONS = ("move", "move_holding")
+REFINEMENTS = 2
+"""Times a path whose dense check fails is re-solved with twice the waypoints."""
+DENSE_TOLERANCE_M2 = 1e-6
+"""A sphere row down to -this [m²] passes the dense check (IPOPT's tolerance at the ends)."""
+REACH_EXTRA_M = 0.35
+"""Added to every joint's reach bound [m]: the hand beyond the last joint and a carried object."""
 
 
 @dataclass(frozen=True)
 class PathSegment:
-    """The path of one move: ``waypoints`` (T, nq) [rad], ends included."""
+    """The path of one move: ``waypoints`` (T, nq) [rad], ends included (the keyframes before and
+    after the move); ``opening_m`` is the arm's finger travel during the move [m]."""
 
     step: int
     arm: str
     waypoints: np.ndarray
     feasible: bool
     violations: tuple[tuple[str, float], ...]
+    opening_m: float = 0.0
+    dense_checks: int = 0
+    retreat_end: int = 0
+    """Index of the last waypoint of the straight retreat from the start (0: none)."""
+    approach_start: int = -1
+    """Index of the first waypoint of the straight approach to the goal (last index: none)."""
+    touches: tuple = (frozenset(), frozenset())
+    """Contacts declared by the actions before and after the move (allowed on retreat, approach)."""
+    world: collision.World | None = None
+    """The world the move sees (other arms, objects, the load), evaluated at the solution."""
 
 
-def arm_timeline(problem: Problem, skeleton: Skeleton, configurations: dict) -> list[dict]:
-    """Every arm's configuration during each step: its latest keyframe up to that step."""
+def arm_timeline(problem, skeleton, configurations: dict) -> list[dict]:
+    """Every arm's configuration during each step [rad]: after a move, the arm stands where the
+    move ends (its next keyframe); after an action, at that action's keyframe."""
     current = {arm.name: np.asarray(arm.q_home, dtype=float) for arm in problem.arms}
     out = []
-    for step in range(len(skeleton)):
+    for step, act in enumerate(skeleton.actions):
         for (s, arm), q in configurations.items():
             if s == step:
                 current[arm] = np.asarray(q, dtype=float)
+        if act.name in MOVE_ACTIONS:
+            arm = act.args[0]
+            later = sorted(s for (s, a) in configurations if a == arm and s > step)
+            if later:
+                current[arm] = np.asarray(configurations[(later[0], arm)], dtype=float)
         out.append(dict(current))
     return out
 
 
-def plan_paths(problem: Problem, skeleton: Skeleton, functions: dict, configurations: dict,
-               waypoints: int = 6, seed: int = 0) -> tuple[PathSegment, ...]:
-    """Solve one path NLP per move step (see the module docstring)."""
+def reach_bounds_m(arm) -> np.ndarray:
+    """Per joint, a bound on the distance of any point of the later links (and a carried load)
+    from that joint's axis [m]: the sum of the later joint offsets plus ``REACH_EXTRA_M``."""
+    offsets = [np.linalg.norm(arm.model.jointPlacements[j].translation) for j in range(1, arm.model.njoints)]
+    return np.array([sum(offsets[i + 1:]) + REACH_EXTRA_M for i in range(len(offsets))])
+
+
+def dense_samples(waypoints: np.ndarray, reach_m: np.ndarray, max_step_m: float) -> np.ndarray:
+    """Configurations along the piecewise-linear path ``waypoints`` (T, nq) such that no point
+    moves more than ``max_step_m`` [m] between consecutive ones (bound: Σ |Δq_i| reach_i)."""
+    out = [waypoints[0]]
+    for a, b in zip(waypoints[:-1], waypoints[1:], strict=True):
+        n = max(1, int(np.ceil(float(np.abs(b - a) @ reach_m) / max_step_m)))
+        out += [a + (b - a) * k / n for k in range(1, n + 1)]
+    return np.stack(out)
+
+
+def numeric_world(nlp: KeyframeNlp, world: collision.World, x_value) -> collision.World:
+    """``world`` with every expression evaluated at the NLP solution ``x_value`` (DM values)."""
+    exprs = list(world.q.values()) + list(world.poses.values()) + [T for _, T in world.held.values()]
+    values = ca.Function("world", [nlp.x()], [ca.SX(e) for e in exprs])(x_value) if exprs else []
+    values = [values] if len(exprs) == 1 else list(values)
+    nq, npose = len(world.q), len(world.poses)
+    q = dict(zip(world.q, values[:nq], strict=True))
+    poses = dict(zip(world.poses, values[nq:nq + npose], strict=True))
+    held = {obj: (arm, values[nq + npose + i]) for i, (obj, (arm, _)) in enumerate(world.held.items())}
+    return collision.World(q, dict(world.opening_m), poses, held, world.touch)
+
+
+def plan_paths(nlp: KeyframeNlp, solution: KeyframeSolution, waypoints: int = 6, seed: int = 0,
+               max_step_m: float = 0.005) -> tuple[PathSegment, ...]:
+    """One path per move step of a solved keyframe NLP (see the module docstring)."""
+    problem, skeleton = nlp.problem, nlp.skeleton
+    configurations = solution.configurations
     timeline = arm_timeline(problem, skeleton, configurations)
     segments = []
     for step, act in enumerate(skeleton.actions):
@@ -58,46 +116,104 @@ def plan_paths(problem: Problem, skeleton: Skeleton, functions: dict, configurat
             continue
         arm = act.args[0]
         start = timeline[step - 1][arm] if step > 0 else np.asarray(problem.arm(arm).q_home, dtype=float)
-        later = [s for (s, a) in configurations if a == arm and s > step]
+        later = sorted(s for (s, a) in configurations if a == arm and s > step)
         if not later:
             continue
-        goal = np.asarray(configurations[(min(later), arm)], dtype=float)
-        segments.append(_solve_segment(problem, skeleton, functions, step, act.label, arm, start, goal,
-                                       timeline[step], waypoints, seed))
+        earlier = [s for (s, a) in configurations if a == arm and s < step]
+        post = solution.approaches.get((max(earlier), arm, "post")) if earlier else None
+        pre = solution.approaches.get((later[0], arm, "pre"))
+        goal = np.asarray(configurations[(later[0], arm)], dtype=float)
+        world = numeric_world(nlp, nlp.move_worlds[step], solution.x)
+        touches = (nlp.step_touches.get(max(earlier), frozenset()) if earlier else frozenset(),
+                   nlp.step_touches.get(later[0], frozenset()))
+        segment = _solve_segment(nlp, step, act.label, arm, (start, post, pre, goal), world, touches,
+                                 waypoints, seed, max_step_m)
+        segments.append(dataclasses.replace(segment, world=world))
     return tuple(segments)
 
 
-def _interpolation_is_clear(problem, functions, arm, others, interior) -> bool:
-    """True if every collision row holds at the linearly interpolated configurations."""
-    fixed = {name: ca.DM(q) for name, q in others.items()}
-    for q in interior:
-        for _, rows, _ in collision.collision_rows(problem, functions, {**fixed, arm: ca.DM(q)}, (arm,)):
-            if np.min(np.array(ca.DM(rows))) < 0.0:
-                return False
-    return True
+def _rows_function(nlp: KeyframeNlp, world: collision.World, arm: str) -> tuple[ca.Function, list]:
+    """q -> every collision row of ``arm`` in ``world`` without clearance (the spheres enclose
+    the meshes, so a row >= 0 means no contact), and the row labels."""
+    q = ca.SX.sym("q", nlp.functions[arm].kin.nq)
+    rows = collision.collision_rows(nlp.problem, nlp.functions, collision.World(
+        {**world.q, arm: q}, world.opening_m, world.poses, world.held, world.touch), (arm,), 0.0)
+    labels = [name for name, expr, _ in rows for _ in range(expr.numel())]
+    return ca.Function("rows", [q], [ca.vertcat(*[expr for _, expr, _ in rows])]), labels
 
 
-def _solve_segment(problem, skeleton, functions, step, label, arm, start, goal, others, waypoints, seed):
-    f = functions[arm]
-    straight = list(np.linspace(start, goal, waypoints))   # exact ends
-    if _interpolation_is_clear(problem, functions, arm, others, straight[1:-1]):
-        # the straight line minimises the sum of squared steps; if it is clear it is the optimum
-        return PathSegment(step, arm, np.stack(straight), True, ())
-    nlp = KeyframeNlp(problem, skeleton, functions)
-    fixed = {name: ca.DM(q) for name, q in others.items()}
-    path = [ca.DM(start)]
-    for k in range(1, waypoints - 1):
-        guess = start + (goal - start) * k / (waypoints - 1)
-        path.append(nlp.variable(f"q_{arm}_w{k}_s{step}", f.arm.nq, f.lower, f.upper, guess))
-    path.append(ca.DM(goal))
-    for k in range(1, waypoints - 1):
-        for name, expr, lazy in collision.collision_rows(problem, functions, {**fixed, arm: path[k]}, (arm,)):
-            nlp.add(step, f"{label} waypoint {k}", name, expr, 0.0, ca.inf, lazy=lazy)
-    for k in range(waypoints - 1):
-        nlp.cost += ca.sumsqr(path[k + 1] - path[k])
-    if not nlp.variables:
-        return PathSegment(step, arm, np.stack([start, goal]), True, ())
-    solution = solve(nlp, starts=2, seed=seed)
-    q = [np.asarray(start)] + [np.asarray(solution.params[f"q_{arm}_w{k}_s{step}"], dtype=float)
-                               for k in range(1, waypoints - 1)] + [np.asarray(goal)]
-    return PathSegment(step, arm, np.stack(q), solution.success, solution.violations)
+def _dense_violation(rows_f, labels, samples: np.ndarray):
+    """(label, sample index, value) of the most violated row over ``samples``, or None."""
+    values = np.array(rows_f.map(len(samples))(samples.T))
+    worst = np.unravel_index(np.argmin(values), values.shape)
+    if values[worst] >= -DENSE_TOLERANCE_M2:
+        return None
+    return labels[worst[0]], int(worst[1]), float(values[worst])
+
+
+def _with_touch(world: collision.World, touch) -> collision.World:
+    return collision.World(world.q, world.opening_m, world.poses, world.held, frozenset(touch))
+
+
+def _solve_segment(nlp, step, label, arm, ends, world, touches, waypoints, seed, max_step_m):
+    """The path of one move: ``ends`` = (start, post-contact or None, pre-contact or None, goal);
+    ``touches`` = the contacts of the actions before and after the move, allowed on the retreat
+    from the start and the approach to the goal."""
+    start, post, pre, goal = ends
+    reach = reach_bounds_m(nlp.functions[arm].arm)
+    head = [start] + ([post] if post is not None else [])
+    tail = ([pre] if pre is not None else []) + [goal]
+    parts = [(np.stack(head), _rows_function(nlp, _with_touch(world, touches[0]), arm)),
+             (np.stack(tail), _rows_function(nlp, _with_touch(world, touches[1]), arm))]
+    middle_rows = _rows_function(nlp, world, arm)
+    opening = float(world.opening_m[arm])
+    a, b = head[-1], tail[0]
+    interior = list(np.linspace(a, b, waypoints))[1:-1]
+    checks = 0
+    for piece, (rows_f, labels) in parts:   # the straight retreat and approach are fixed
+        samples = dense_samples(piece, reach, max_step_m)
+        checks += len(samples)
+        worst = _dense_violation(rows_f, labels, samples)
+        if worst is not None:
+            where = "retreat" if piece is parts[0][0] else "approach"
+            return _segment(step, arm, head, interior, tail, False,
+                            ((f"{worst[0]} on the {where} at dense sample {worst[1]}", -worst[2]),), opening, checks,
+                            touches)
+    violations: tuple = ()
+    for refinement in range(REFINEMENTS + 1):
+        samples = dense_samples(np.stack([a] + interior + [b]), reach, max_step_m)
+        checks += len(samples)
+        worst = _dense_violation(*middle_rows, samples)
+        if worst is None:
+            return _segment(step, arm, head, interior, tail, True, (), opening, checks, touches)
+        violations = ((f"{worst[0]} at dense sample {worst[1]} of {len(samples)}", -worst[2]),)
+        if refinement == REFINEMENTS:
+            break
+        interior = _solve_interior(nlp, world, step, label, arm, a, b, max(waypoints - 2, 1) * 2 ** refinement, seed)
+    return _segment(step, arm, head, interior, tail, False, violations, opening, checks, touches)
+
+
+def _segment(step, arm, head, interior, tail, feasible, violations, opening, checks, touches) -> PathSegment:
+    waypoints = np.stack(head + list(interior) + tail)
+    return PathSegment(step, arm, waypoints, feasible, violations, opening, checks, len(head) - 1,
+                       len(waypoints) - len(tail), touches)
+
+
+def _solve_interior(nlp, world, step, label, arm, a, b, n: int, seed: int):
+    """``n`` interior configurations between ``a`` and ``b`` clear of ``world`` (or None)."""
+    f = nlp.functions[arm]
+    path_nlp = KeyframeNlp(nlp.problem, nlp.skeleton, nlp.functions, clearance_m=nlp.clearance_m)
+    path = [ca.DM(a)]
+    for k in range(1, n + 1):
+        guess = a + (b - a) * k / (n + 1)
+        path.append(path_nlp.variable(f"q_{arm}_w{k}_s{step}", f.arm.nq, f.lower, f.upper, guess))
+    path.append(ca.DM(b))
+    for k in range(1, n + 1):
+        k_world = collision.World({**world.q, arm: path[k]}, world.opening_m, world.poses, world.held, world.touch)
+        for name, expr, lazy in collision.collision_rows(nlp.problem, nlp.functions, k_world, (arm,),
+                                                         nlp.clearance_m):
+            path_nlp.add(step, f"{label} waypoint {k}", name, expr, 0.0, ca.inf, lazy=lazy)
+    for k in range(n + 1):
+        path_nlp.cost += ca.sumsqr(path[k + 1] - path[k])
+    solution = solve(path_nlp, starts=2, seed=seed)
+    return [np.asarray(solution.params[f"q_{arm}_w{k}_s{step}"], dtype=float) for k in range(1, n + 1)]

@@ -1,0 +1,360 @@
+"""Time parameterisation of joint paths: toppra within velocity, acceleration and torque limits.
+
+Path. The waypoints (T, 7) [rad] define a joint-space polyline; the path parameter s in [0, 1] is
+its normalised Euclidean arc length. A cubic spline through the waypoints alone overshoots (up to
+0.7 rad between random 6-waypoint paths, out of the joint limits), so the spline is a natural cubic
+(q'' = 0 at the ends: it leaves and enters along the end segments) through *knots on the polyline*:
+the waypoints plus evenly spaced points on every segment, spacing halved until every sample is
+within ``path_tolerance_rad`` (Euclidean) of the polyline. It passes through every waypoint; two
+waypoints give the straight line. Where the spline would still cross a joint limit (a waypoint on
+the limit), that coordinate is squashed smoothly (C2, tanh) into the limit within a band twice the
+overshoot wide, so the path stays strictly inside, and within ~1.2 overshoot of the spline.
+
+Timing. toppra (TOPP-RA, seidel solver) maximises the path speed within joint velocity,
+acceleration and torque limits, the torque from Pinocchio's inverse dynamics (``pin.rnea``) of the
+arm with the payload inertia added to the tool frame's parent joint. toppra's constraints hold at
+its gridpoints only; the limits are re-evaluated at candidate points between them (exactly, under
+toppra's constant path acceleration per interval) and intervals exceeding a limit by more than
+``GRID_TOLERANCE`` are split (with their neighbours) and the problem re-solved. Start and end at
+rest. The result is toppra's parameterisation itself (no refitted spline) sampled at a fixed rate.
+
+Check. :func:`limit_violations` trusts none of this: central differences of the sampled positions,
+torques recomputed with ``pin.rnea``, compared with the limits within ``CHECK_RELATIVE_TOLERANCE``.
+
+>>> from robots.cell import Q_HOME, make_cell                                    # doctest: +SKIP
+>>> arm, payload = make_cell(1).arms[0], Payload(2.0, np.zeros(3))               # doctest: +SKIP
+>>> traj = time_path(arm, np.stack([Q_HOME, Q_HOME + 0.3]), payload)             # doctest: +SKIP
+>>> traj.duration_s, limit_violations(arm, traj, payload)                        # doctest: +SKIP
+(0.9..., [])
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+import toppra
+import toppra.algorithm
+import toppra.constraint
+from scipy.interpolate import CubicHermiteSpline
+
+from lgp.errors import ConfigError, ProblemError, SolverError
+from lgp.types import ArmModel
+
+logger = logging.getLogger(__name__)
+
+PANDA_ACCELERATION_LIMITS_RAD_S2 = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])
+"""Joint acceleration limits of the Franka Panda (manufacturer's datasheet) [rad/s²]."""
+CHECK_RELATIVE_TOLERANCE = 0.02
+"""Slack of :func:`limit_violations` on velocity, acceleration, torque (finite differences) [-]."""
+POSITION_TOLERANCE_RAD = 1e-9
+"""Slack of :func:`limit_violations` on the joint position limits [rad]."""
+ZERO_LENGTH_RAD = 1e-9
+"""Waypoint steps shorter than this are dropped; a path shorter than this has duration 0 [rad]."""
+MAX_PATH_REFINEMENTS = 8
+"""Knot spacing halvings before the path fit gives up (256 knots on the longest segment)."""
+LIMIT_MARGIN_RAD = 1e-6
+"""The path spline's samples keep this far inside the joint position limits [rad]."""
+SAMPLES_PER_KNOT_INTERVAL = 8
+"""Spline samples per knot interval for the distance to the polyline and the limit overshoot."""
+MIN_GRIDPOINTS = 100
+"""Initial toppra grid: every knot plus this many evenly spaced values of s."""
+CANDIDATES_PER_INTERVAL = 4
+"""Candidate sub-intervals per initial grid interval: where limits are checked and grid is added."""
+GRID_TOLERANCE = 0.005
+"""Relative excess of a limit at a candidate point that makes its grid interval split [-]."""
+MAX_GRID_REFINEMENTS = 4
+
+
+@dataclass(frozen=True, eq=False)
+class Payload:
+    """An object held rigidly at the arm's tool frame: ``mass_kg`` >= 0 [kg], its centre of mass
+    ``com_in_tcp_m`` (3,) in the tool frame [m], its inertia about the centre of mass in tool-frame
+    axes ``inertia_kgm2`` (3, 3) [kg·m²] (None: a point mass)."""
+
+    mass_kg: float
+    com_in_tcp_m: np.ndarray
+    inertia_kgm2: np.ndarray | None = None
+
+    def __post_init__(self):
+        if not (np.isfinite(self.mass_kg) and self.mass_kg >= 0):
+            raise ProblemError(f"payload.mass_kg must be finite and >= 0 [kg], got {self.mass_kg}")
+        com = np.asarray(self.com_in_tcp_m, dtype=float)
+        if com.shape != (3,) or not np.all(np.isfinite(com)):
+            raise ProblemError(f"payload.com_in_tcp_m must be 3 finite numbers [m], got {self.com_in_tcp_m}")
+        object.__setattr__(self, "com_in_tcp_m", com)
+        if self.inertia_kgm2 is not None:
+            inertia = np.asarray(self.inertia_kgm2, dtype=float)
+            if (inertia.shape != (3, 3) or not np.all(np.isfinite(inertia)) or not np.allclose(inertia, inertia.T)
+                    or np.linalg.eigvalsh(inertia).min() < -1e-12):
+                raise ProblemError("payload.inertia_kgm2 must be a finite symmetric positive semi-definite 3x3 [kg·m²]")
+            object.__setattr__(self, "inertia_kgm2", inertia)
+
+
+@dataclass(frozen=True, eq=False)
+class Limits:
+    """Joint limits (nq values each): positions ``lower_rad``/``upper_rad`` [rad]; symmetric bounds
+    ``velocity_rad_s`` [rad/s], ``acceleration_rad_s2`` [rad/s²], ``effort_nm`` [N·m]."""
+
+    lower_rad: np.ndarray
+    upper_rad: np.ndarray
+    velocity_rad_s: np.ndarray
+    acceleration_rad_s2: np.ndarray
+    effort_nm: np.ndarray
+
+    @classmethod
+    def from_arm(cls, arm: ArmModel, velocity_scale: float = 1.0, acceleration_scale: float = 1.0,
+                 effort_scale: float = 1.0) -> Limits:
+        """URDF position, velocity and effort limits and the Panda's acceleration limits; the last
+        three scaled by factors in (0, 1]."""
+        for name, scale in (("velocity_scale", velocity_scale), ("acceleration_scale", acceleration_scale),
+                            ("effort_scale", effort_scale)):
+            if not (np.isfinite(scale) and 0.0 < scale <= 1.0):
+                raise ConfigError(f"limits.{name} must be in (0, 1], got {scale}")
+        model = arm.model
+        if model.nv != len(PANDA_ACCELERATION_LIMITS_RAD_S2):
+            raise ConfigError(f"limits: acceleration limits are for a 7-dof Panda, arm has nv={model.nv}")
+        return cls(model.lowerPositionLimit.copy(), model.upperPositionLimit.copy(),
+                   velocity_scale * model.velocityLimit, acceleration_scale * PANDA_ACCELERATION_LIMITS_RAD_S2,
+                   effort_scale * model.effortLimit)
+
+
+@dataclass(frozen=True, eq=False)
+class TimedTrajectory:
+    """Joint trajectory at non-decreasing times ``t_s`` (N,) [s] within [0, ``duration_s``]: positions
+    ``q`` (N, nq) [rad], velocities ``qd`` [rad/s], accelerations ``qdd`` [rad/s²]."""
+
+    t_s: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    duration_s: float
+
+    def __post_init__(self):
+        n = len(self.t_s)
+        if n < 1 or any(np.shape(x) != (n, np.shape(self.q)[-1]) for x in (self.q, self.qd, self.qdd)):
+            raise ProblemError("trajectory: t_s (N,) and q, qd, qdd (N, nq) need N >= 1 matching rows")
+        if np.any(np.diff(self.t_s) < 0):
+            raise ProblemError("trajectory.t_s must be non-decreasing")
+
+    def sample(self, t_s) -> TimedTrajectory:
+        """The state at times ``t_s`` [s], clipped to [0, duration] (at rest outside): cubic Hermite
+        positions and velocities, linearly interpolated accelerations."""
+        t = np.clip(np.atleast_1d(np.asarray(t_s, dtype=float)), 0.0, self.duration_s)
+        if len(self.t_s) == 1:
+            rows = np.zeros(len(t), dtype=int)
+            return TimedTrajectory(t, self.q[rows], self.qd[rows], self.qdd[rows], self.duration_s)
+        spline = CubicHermiteSpline(self.t_s, self.q, self.qd, axis=0)
+        qdd = np.stack([np.interp(t, self.t_s, column) for column in self.qdd.T], axis=1)
+        return TimedTrajectory(t, spline(t), spline(t, 1), qdd, self.duration_s)
+
+
+def payload_model(arm: ArmModel, payload: Payload | None) -> pin.Model:
+    """A copy of ``arm.model`` whose tool-frame parent joint also carries ``payload``."""
+    model = pin.Model(arm.model)
+    if payload is not None and payload.mass_kg > 0.0:
+        frame = model.frames[model.getFrameId(arm.tcp_frame)]
+        rotation = frame.placement.rotation
+        inertia = np.zeros((3, 3)) if payload.inertia_kgm2 is None else payload.inertia_kgm2
+        body = pin.Inertia(payload.mass_kg, frame.placement.act(payload.com_in_tcp_m), rotation @ inertia @ rotation.T)
+        model.inertias[frame.parentJoint] = model.inertias[frame.parentJoint] + body
+    return model
+
+
+def time_path(arm: ArmModel, waypoints, payload: Payload | None = None, limits: Limits | None = None,
+              samples_per_s: float = 250.0, path_tolerance_rad: float = 0.02) -> TimedTrajectory:
+    """Time-optimal trajectory through ``waypoints`` (T >= 2, nq) [rad], at rest at both ends.
+
+    The path stays within ``path_tolerance_rad`` [rad] of the waypoint polyline and inside the joint
+    limits; velocity, acceleration and torque (with ``payload``) within ``limits`` (default
+    :meth:`Limits.from_arm`). Samples every <= 1/``samples_per_s`` s [Hz], the last at the duration;
+    identical waypoints give duration 0 and one sample. Raises ProblemError/ConfigError on bad inputs,
+    SolverError if holding the payload still already exceeds an effort limit somewhere on the path.
+    """
+    limits = Limits.from_arm(arm) if limits is None else limits
+    for name, value in (("samples_per_s", samples_per_s), ("path_tolerance_rad", path_tolerance_rad)):
+        if not (np.isfinite(value) and value > 0):
+            raise ConfigError(f"{name} must be finite and > 0, got {value}")
+    points = _validate_waypoints(waypoints, limits)
+    points = points[np.r_[True, np.linalg.norm(np.diff(points, axis=0), axis=1) > ZERO_LENGTH_RAD]]
+    if len(points) == 1:
+        zero = np.zeros((1, points.shape[1]))
+        return TimedTrajectory(np.zeros(1), points, zero, zero.copy(), 0.0)
+    path, knots_s = _fit_path(points, limits, path_tolerance_rad)
+    model = payload_model(arm, payload)
+    data = model.createData()
+    constraints = [
+        toppra.constraint.JointVelocityConstraint(np.stack([-limits.velocity_rad_s, limits.velocity_rad_s], 1)),
+        toppra.constraint.JointAccelerationConstraint(
+            np.stack([-limits.acceleration_rad_s2, limits.acceleration_rad_s2], 1)),
+        toppra.constraint.JointTorqueConstraint(lambda q, qd, qdd: pin.rnea(model, data, q, qd, qdd),
+                                                np.stack([-limits.effort_nm, limits.effort_nm], 1), np.zeros(model.nv)),
+    ]
+    initial = np.unique(np.r_[knots_s, np.linspace(0.0, 1.0, MIN_GRIDPOINTS)])
+    table = _PathTable.build(path, model, np.interp(np.arange((len(initial) - 1) * CANDIDATES_PER_INTERVAL + 1),
+                                                    np.arange(len(initial)) * CANDIDATES_PER_INTERVAL, initial))
+    static = np.abs(table.tau_c) / limits.effort_nm
+    if static.max() > 1.0:
+        i, joint = np.unravel_index(np.argmax(static), static.shape)
+        raise SolverError(f"holding still at s={table.s[i]:.2f} needs {static[i, joint]:.2f}x the effort limit of "
+                          f"joint {joint + 1} ({limits.effort_nm[joint]:.4g} N·m): payload too heavy for this path")
+    grid = np.arange(0, len(table.s), CANDIDATES_PER_INTERVAL)
+    for _ in range(MAX_GRID_REFINEMENTS + 1):
+        instance = toppra.algorithm.TOPPRA(constraints, path, gridpoints=table.s[grid], solver_wrapper="seidel")
+        _, sd_vec, _ = instance.compute_parameterization(0.0, 0.0)
+        if sd_vec is None or not np.all(np.isfinite(sd_vec)):
+            raise SolverError("toppra found no parameterisation within the velocity, acceleration and torque limits")
+        sd_vec = np.maximum(sd_vec, 0.0)
+        bad = table.interval_load(grid, sd_vec, limits) > 1.0 + GRID_TOLERANCE
+        bad = np.flatnonzero(bad | np.r_[bad[1:], False] | np.r_[False, bad[:-1]])
+        split = np.concatenate([np.arange(grid[k] + 1, grid[k + 1]) for k in bad] + [[]]).astype(int)
+        if split.size == 0:
+            break
+        grid = np.union1d(grid, split)
+    else:
+        logger.warning("toppra grid still exceeds a limit by > %g after %d refinements", GRID_TOLERANCE, MAX_GRID_REFINEMENTS)
+    t_s, q, qd, qdd = _sample(path, table.s[grid], sd_vec, samples_per_s)
+    logger.debug("timed %d waypoints, %d knots, %d gridpoints: %.3f s", len(points), len(knots_s), len(grid), t_s[-1])
+    return TimedTrajectory(t_s, q, qd, qdd, float(t_s[-1]))
+
+
+def limit_violations(arm: ArmModel, traj: TimedTrajectory, payload: Payload | None = None,
+                     limits: Limits | None = None, relative_tolerance: float = CHECK_RELATIVE_TOLERANCE) -> list[str]:
+    """Independent check of a sampled trajectory: one line per violated (quantity, joint), naming the
+    worst sample (joint 1-based, time, value, limit) and how many samples exceed.
+
+    Velocities and accelerations are central differences of ``traj.q`` (interior samples), torques
+    ``pin.rnea`` at those with ``payload``, each within its limit times ``1 + relative_tolerance``;
+    positions within the limits at every sample; ``traj.qd`` zero at both ends.
+    """
+    limits = Limits.from_arm(arm) if limits is None else limits
+    t, q = np.asarray(traj.t_s, dtype=float), np.asarray(traj.q, dtype=float)
+    found = _exceeding("position", "rad", t, q - limits.upper_rad, q, limits.upper_rad, POSITION_TOLERANCE_RAD)
+    found += _exceeding("position", "rad", t, limits.lower_rad - q, q, limits.lower_rad, POSITION_TOLERANCE_RAD)
+    for end, row in (("start", 0), ("end", -1)):
+        if np.abs(traj.qd[row]).max() > 1e-9:
+            found.append(f"not at rest at the {end}: |qd| = {np.abs(traj.qd[row]).max():.3g} rad/s")
+    if len(t) < 3:
+        return found
+    dt_back, dt_fwd = np.diff(t)[:-1, None], np.diff(t)[1:, None]
+    back, fwd = (q[1:-1] - q[:-2]) / dt_back, (q[2:] - q[1:-1]) / dt_fwd
+    qd_fd = (dt_fwd * back + dt_back * fwd) / (dt_back + dt_fwd)
+    qdd_fd = 2.0 * (fwd - back) / (dt_back + dt_fwd)
+    model = payload_model(arm, payload)
+    data = model.createData()
+    tau = np.array([pin.rnea(model, data, *row) for row in zip(q[1:-1], qd_fd, qdd_fd, strict=True)])
+    for name, unit, values, bound in (("velocity", "rad/s", qd_fd, limits.velocity_rad_s),
+                                      ("acceleration", "rad/s²", qdd_fd, limits.acceleration_rad_s2),
+                                      ("torque", "N·m", tau, limits.effort_nm)):
+        found += _exceeding(name, unit, t[1:-1], np.abs(values) - bound * (1.0 + relative_tolerance), values, bound)
+    return found
+
+
+def _exceeding(name, unit, t, excess, values, bound, slack=0.0) -> list[str]:
+    out = []
+    for joint in np.flatnonzero((excess > slack).any(axis=0)):
+        worst = int(np.argmax(excess[:, joint]))
+        out.append(f"joint {joint + 1} {name} {values[worst, joint]:+.4g} {unit} beyond limit {bound[joint]:.4g} "
+                   f"{unit} at t={t[worst]:.3f} s ({int((excess[:, joint] > slack).sum())} samples)")
+    return out
+
+
+def _validate_waypoints(waypoints, limits: Limits) -> np.ndarray:
+    points = np.asarray(waypoints, dtype=float)
+    nq = len(limits.lower_rad)
+    if points.ndim != 2 or points.shape[1] != nq or len(points) < 2:
+        raise ProblemError(f"waypoints must have shape (T >= 2, {nq}) [rad], got {points.shape}")
+    if not np.all(np.isfinite(points)):
+        raise ProblemError(f"waypoints must be finite: NaN/inf in rows {np.flatnonzero(~np.isfinite(points).all(1))}")
+    outside = (points < limits.lower_rad) | (points > limits.upper_rad)
+    if outside.any():
+        row, joint = np.argwhere(outside)[0]
+        raise ProblemError(f"waypoints[{row}] joint {joint + 1} = {points[row, joint]:.4f} rad is outside its limits "
+                           f"[{limits.lower_rad[joint]:.4f}, {limits.upper_rad[joint]:.4f}]")
+    return points
+
+
+def _fit_path(points: np.ndarray, limits: Limits, tolerance_rad: float):
+    """Natural cubic spline through knots on the polyline, close to it and inside the limits."""
+    lengths = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    waypoint_s = np.r_[0.0, np.cumsum(lengths)] / lengths.sum()
+    refinement, margin_rad = 0, np.zeros(points.shape[1])
+    for _ in range(2 * MAX_PATH_REFINEMENTS):
+        pieces = np.ceil(lengths / lengths.max() * 2**refinement).astype(int)
+        knots_s = np.concatenate([np.linspace(waypoint_s[i], waypoint_s[i + 1], n, endpoint=False)
+                                  for i, n in enumerate(pieces)] + [[1.0]])
+        knots_q = np.stack([np.interp(knots_s, waypoint_s, column) for column in points.T], axis=1)
+        knots_q = np.clip(knots_q, limits.lower_rad + margin_rad, limits.upper_rad - margin_rad)
+        path = toppra.SplineInterpolator(knots_s, knots_q, bc_type="natural")
+        q = path(np.linspace(0.0, 1.0, SAMPLES_PER_KNOT_INTERVAL * (len(knots_s) - 1) + 1))
+        distance_rad = _distance_to_polyline(q, points).max()
+        excess_rad = np.maximum(q - limits.upper_rad, limits.lower_rad - q).max(axis=0) + LIMIT_MARGIN_RAD
+        if distance_rad > tolerance_rad and refinement < MAX_PATH_REFINEMENTS:
+            refinement += 1
+        elif np.any(excess_rad > 0):
+            margin_rad = margin_rad + 2.0 * np.maximum(excess_rad, 0.0)
+        elif distance_rad <= tolerance_rad:
+            return path, knots_s
+        else:
+            break
+    raise SolverError(f"path spline stays {distance_rad:.3g} rad from the waypoint polyline (path_tolerance_rad="
+                      f"{tolerance_rad}) or crosses a joint limit (knots moved in by {margin_rad.max():.3g} rad)")
+
+
+def _distance_to_polyline(q: np.ndarray, points: np.ndarray) -> np.ndarray:
+    start, step = points[:-1], np.diff(points, axis=0)
+    along = np.einsum("msj,sj->ms", q[:, None, :] - start, step) / np.einsum("sj,sj->s", step, step)
+    nearest = start + np.clip(along, 0.0, 1.0)[..., None] * step
+    return np.linalg.norm(q[:, None, :] - nearest, axis=2).min(axis=1)
+
+
+@dataclass(frozen=True, eq=False)
+class _PathTable:
+    """Candidate points ``s`` (M,) with, for x = ṡ² and u = s̈: velocity ``dq_ds`` √x, acceleration
+    ``d2q_ds2`` x + ``dq_ds`` u and torque ``tau_a`` u + ``tau_b`` x + ``tau_c`` [N·m]."""
+
+    s: np.ndarray
+    dq_ds: np.ndarray
+    d2q_ds2: np.ndarray
+    tau_a: np.ndarray
+    tau_b: np.ndarray
+    tau_c: np.ndarray
+
+    @classmethod
+    def build(cls, path, model: pin.Model, s: np.ndarray) -> _PathTable:
+        data, zero = model.createData(), np.zeros(model.nv)
+        q, dq, ddq = path(s), path(s, 1), path(s, 2)
+        c = np.array([pin.computeGeneralizedGravity(model, data, qi) for qi in q])
+        a = np.array([pin.rnea(model, data, qi, zero, di) for qi, di in zip(q, dq, strict=True)]) - c
+        b = np.array([pin.rnea(model, data, *row) for row in zip(q, dq, ddq, strict=True)]) - c
+        return cls(s, dq, ddq, a, b, c)
+
+    def interval_load(self, grid: np.ndarray, sd_vec: np.ndarray, limits: Limits) -> np.ndarray:
+        """Largest |value| / limit of velocity, acceleration and torque on the candidates of each grid
+        interval (``grid`` indexes ``s``); x is linear in s at constant path acceleration."""
+        x_grid, s_grid = sd_vec**2, self.s[grid]
+        k = np.clip(np.searchsorted(grid, np.arange(len(self.s)), side="right") - 1, 0, len(grid) - 2)
+        u = (np.diff(x_grid) / (2.0 * np.diff(s_grid)))[k, None]
+        x = (x_grid[k] + (self.s - s_grid[k]) / (s_grid[k + 1] - s_grid[k]) * (x_grid[k + 1] - x_grid[k]))[:, None]
+        load = np.maximum.reduce([(np.abs(self.dq_ds) * np.sqrt(x) / limits.velocity_rad_s).max(axis=1),
+                                  (np.abs(self.d2q_ds2 * x + self.dq_ds * u) / limits.acceleration_rad_s2).max(axis=1),
+                                  (np.abs(self.tau_a * u + self.tau_b * x + self.tau_c) / limits.effort_nm).max(axis=1)])
+        return np.maximum.reduceat(load, grid[:-1])
+
+
+def _sample(path, gridpoints, sd_vec, samples_per_s):
+    """toppra's parameterisation (constant path acceleration per grid interval) at a fixed rate."""
+    ds = np.diff(gridpoints)
+    grid_t = np.r_[0.0, np.cumsum(2.0 * ds / (sd_vec[:-1] + sd_vec[1:]))]
+    sdd = (sd_vec[1:] ** 2 - sd_vec[:-1] ** 2) / (2.0 * ds)
+    t_s = np.linspace(0.0, grid_t[-1], int(np.ceil(grid_t[-1] * samples_per_s)) + 1)
+    i = np.clip(np.searchsorted(grid_t, t_s, side="right") - 1, 0, len(ds) - 1)
+    dt = t_s - grid_t[i]
+    s = np.clip(gridpoints[i] + sd_vec[i] * dt + 0.5 * sdd[i] * dt**2, 0.0, 1.0)
+    s[-1] = 1.0
+    sd, dq_ds = (sd_vec[i] + sdd[i] * dt)[:, None], path(s, 1)
+    qd, qdd = dq_ds * sd, path(s, 2) * sd**2 + dq_ds * sdd[i][:, None]
+    qd[[0, -1]] = 0.0
+    return t_s, path(s), qd, qdd

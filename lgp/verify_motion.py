@@ -1,0 +1,260 @@
+"""Dense mesh-level check of a whole plan: every body against every other, along every motion.
+
+Independent of the NLP's sphere model: the arms are placed by Pinocchio with their real
+collision geometry (URDF meshes, finger boxes shifted to the finger travel of the moment), every
+movable object by its coal shapes, a held object at Pinocchio's tool pose times its grasp, and
+every pair of bodies is measured with coal's signed distance. Pairs whose bounding spheres are
+farther apart than ``NEAR_M`` are culled before coal is called.
+
+A plan is walked as pieces: each acting keyframe (with its declared contacts), and every move
+sampled so that no point moves more than ``max_step_m`` between samples (the retreat from the
+previous action and the approach to the next one with those actions' contacts, the rest with
+none). A pair that is not declared fails when it penetrates deeper than
+``PENETRATION_TOL_M``; one closer than the clearance is reported as near. At every grasp both
+finger pads must be within ``GRASP_GAP_TOL_M`` of the object.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from lgp import geometry
+from lgp.nlp.paths import dense_samples, numeric_world, reach_bounds_m
+from lgp.types import Box
+from lgp.verify_collisions import _arm_shapes, _transform
+
+PENETRATION_TOL_M = 1e-3
+"""Depth [m] beyond which an undeclared pair counts as colliding (coal's EPA noise at resting
+contacts is far smaller)."""
+DECLARED_PENETRATION_TOL_M = 2e-3
+"""Depth [m] a declared contact may reach (pads closed on an object, a bottle on its support)."""
+GRASP_GAP_TOL_M = 1e-3
+"""Largest gap or depth [m] between a closed finger pad and the object it grasps."""
+NEAR_M = 0.02
+"""Pairs whose bounding spheres are farther apart than this [m] are not measured."""
+
+
+@dataclass(frozen=True)
+class PairReport:
+    """One measured pair: where, which bodies, the signed distance [m] (< 0: depth)."""
+
+    where: str
+    body_a: str
+    body_b: str
+    distance_m: float
+
+
+@dataclass(frozen=True)
+class MotionCheck:
+    """Result of ``check_plan``: failures (penetrations, loose grasps), near pairs, counts."""
+
+    failures: tuple[str, ...]
+    penetrations: tuple[PairReport, ...]
+    near: tuple[PairReport, ...]
+    grasp_gaps_m: tuple[tuple[str, float], ...]
+    samples: int
+    min_clearance_m: float
+
+
+class _Body:
+    """A collision body: name, owner (arm or object), kind, coal shape and bounding radius."""
+
+    def __init__(self, name, owner, group, shape, local_T, radius, center):
+        self.name, self.owner, self.group, self.shape = name, owner, group, shape
+        self.local_T, self.radius, self.center = local_T, radius, center
+
+
+def _bounding(shape) -> tuple[np.ndarray, float]:
+    """(centre in the shape frame, radius) of a ball holding ``shape``."""
+    if isinstance(shape, coal.Box):
+        return np.zeros(3), float(np.linalg.norm(shape.halfSide))
+    if isinstance(shape, coal.Cylinder):
+        return np.zeros(3), float(np.hypot(shape.radius, shape.halfLength))
+    points = np.asarray(shape.points() if hasattr(shape, "points") else shape.vertices(), dtype=float)
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    center = (lo + hi) / 2
+    return center, float(np.max(np.linalg.norm(points - center, axis=1)))
+
+
+def _object_bodies(problem) -> dict[str, list[_Body]]:
+    out = {}
+    for obj, shapes in problem.object_shapes.items():
+        bodies = []
+        for s in shapes:
+            if isinstance(s, Box):
+                shape, T = coal.Box(*(float(v) for v in s.size_m)), s.T_world_box
+            else:
+                shape, T = coal.Cylinder(float(s.radius_m), float(s.height_m)), s.T_world_cylinder
+            c, r = _bounding(shape)
+            bodies.append(_Body(f"{obj}/{s.name}", obj, "object", shape, np.asarray(T, float), r, c))
+        out[obj] = bodies
+    return out
+
+
+def _static_bodies(problem) -> list[_Body]:
+    out = []
+    for b in problem.boxes:
+        shape = coal.Box(*(float(v) for v in b.size_m))
+        c, r = _bounding(shape)
+        out.append(_Body(b.name, b.name, "static", shape, b.T_world_box, r, c))
+    for cyl in problem.cylinders:
+        shape = coal.Cylinder(float(cyl.radius_m), float(cyl.height_m))
+        c, r = _bounding(shape)
+        out.append(_Body(cyl.name, cyl.name, "static", shape, cyl.T_world_cylinder, r, c))
+    return out
+
+
+class _ArmPlacer:
+    """Places one arm's geometry objects with Pinocchio at (q, finger travel)."""
+
+    def __init__(self, arm):
+        self.arm = arm
+        self.data = arm.model.createData()
+        self.gdata = pin.GeometryData(arm.geometry)
+        self.links, shapes = _arm_shapes(arm, True)
+        self.shapes = shapes
+        self.bounds = [_bounding(s) for s in shapes]
+        self.tcp = arm.model.getFrameId(arm.tcp_frame)
+        self.hand = arm.model.getFrameId(arm.hand_frame) if arm.hand_frame else None
+        self.signs = np.array([geometry.finger_sign(arm, link) for link in self.links])
+        self.is_hand = np.array([s != 0.0 or link == arm.hand_frame for s, link in zip(self.signs, self.links,
+                                                                                        strict=True)])
+
+    def place(self, q, opening_m: float):
+        """(world transforms of the geometry objects, T_world_tcp)."""
+        pin.forwardKinematics(self.arm.model, self.data, np.asarray(q, dtype=float))
+        pin.updateFramePlacements(self.arm.model, self.data)
+        pin.updateGeometryPlacements(self.arm.model, self.data, self.arm.geometry, self.gdata)
+        Ts = [self.gdata.oMg[i].homogeneous.copy() for i in range(len(self.links))]
+        if self.hand is not None:
+            y = self.data.oMf[self.hand].rotation[:, 1]
+            shift = (opening_m - self.arm.finger_geometry_opening_m) * y
+            for i, s in enumerate(self.signs):
+                if s:
+                    Ts[i][:3, 3] += s * shift
+        return Ts, self.data.oMf[self.tcp].homogeneous
+
+
+def _declared(a: _Body, b: _Body, touch, held_by) -> bool:
+    """True if the pair (a, b) may touch: a hand on a touched or held body, a held object on a
+    touched body, or anything the declarations name."""
+    for x, y in ((a, b), (b, a)):
+        if x.group == "hand" and ((x.owner, y.owner) in touch or held_by.get(y.owner) == x.owner):
+            return True
+        if x.group == "object" and (x.owner, y.owner) in touch:
+            return True
+    return False
+
+
+def _measure(bodies, where, touch, held_by, clearance_m, request, out) -> float:
+    """Measure every unculled pair of ``bodies`` [(body, T_world)]; returns the smallest
+    undeclared distance [m]."""
+    centers = np.array([T[:3, :3] @ b.center + T[:3, 3] for b, T in bodies])
+    radii = np.array([b.radius for b, _ in bodies])
+    gap = np.linalg.norm(centers[:, None] - centers[None], axis=-1) - radii[:, None] - radii[None]
+    smallest = np.inf
+    for i, j in zip(*np.nonzero(np.triu(gap < NEAR_M, 1)), strict=True):
+        (a, Ta), (b, Tb) = bodies[i], bodies[j]
+        if a.owner == b.owner or (a.group == "static" and b.group == "static"):
+            continue
+        if {a.group, b.group} <= {"arm", "hand"} and a.owner == b.owner:
+            continue
+        if a.name.endswith("link0") and b.group == "static" or b.name.endswith("link0") and a.group == "static":
+            continue   # an arm's base stands on the table
+        resting = all(x.group in ("static", "object") and x.owner not in held_by for x in (a, b))
+        result = coal.DistanceResult()
+        d = float(coal.distance(a.shape, _transform(Ta), b.shape, _transform(Tb), request, result))
+        declared = _declared(a, b, touch, held_by)
+        if declared:
+            if d < -DECLARED_PENETRATION_TOL_M:
+                out["penetrations"].append(PairReport(where, a.name, b.name, d))
+            continue
+        if d < -PENETRATION_TOL_M:
+            out["penetrations"].append(PairReport(where, a.name, b.name, d))
+        if resting:   # objects at rest touch their supports; only a penetration counts
+            continue
+        smallest = min(smallest, d)
+        if -PENETRATION_TOL_M <= d < clearance_m:
+            out["near"].append(PairReport(where, a.name, b.name, d))
+    return smallest
+
+
+def check_plan(problem, nlp, solution, paths, clearance_m: float = 0.005, max_step_m: float = 0.005) -> MotionCheck:
+    """Walk the plan of ``solution`` (keyframes and ``paths``) densely; see the module docstring."""
+    placers = {arm.name: _ArmPlacer(arm) for arm in problem.arms}
+    objects = _object_bodies(problem)
+    static = _static_bodies(problem)
+    request = coal.DistanceRequest()
+    request.enable_signed_distance = True
+    out = {"penetrations": [], "near": []}
+    smallest, samples, gaps, failures = np.inf, 0, [], []
+
+    def scene(world, where, moving=None, q_moving=None):
+        nonlocal smallest, samples
+        bodies, tcp = [], {}
+        for name, placer in placers.items():
+            q = q_moving if name == moving else np.asarray(world.q[name], dtype=float).ravel()
+            Ts, tcp[name] = placer.place(q, float(world.opening_m[name]))
+            for k, (link, shape) in enumerate(zip(placer.links, placer.shapes, strict=True)):
+                group = "hand" if placer.is_hand[k] else "arm"
+                c, r = placer.bounds[k]
+                bodies.append((_Body(f"{name}:{link}", name, group, shape, None, r, c), Ts[k]))
+        held_by = {}
+        for obj, parts in objects.items():
+            if obj in world.held:
+                arm, T_tcp_obj = world.held[obj]
+                T_obj, held_by[obj] = tcp[arm] @ np.asarray(T_tcp_obj, dtype=float), arm
+            else:
+                T_obj = np.asarray(world.poses[obj], dtype=float)
+            bodies += [(b, T_obj @ b.local_T) for b in parts]
+        bodies += [(b, b.local_T) for b in static]
+        samples += 1
+        smallest = min(smallest, _measure(bodies, where, world.touch, held_by, clearance_m, request, out))
+        return bodies
+
+    for (step, arm), world in sorted(nlp.contact_worlds.items()):
+        bodies = scene(numeric_world(nlp, world, solution.x), f"step {step} keyframe of {arm}")
+        for g_step, g_arm, obj, _ in nlp.grasps:
+            if (g_step, g_arm) == (step, arm):
+                gaps += _grasp_gaps(bodies, g_arm, obj, f"step {step} {arm} grasp of {obj}", request, failures,
+                                    problem.arm(g_arm).finger_links)
+    for seg in paths:
+        reach = reach_bounds_m(problem.arm(seg.arm))
+        pieces = [(seg.waypoints[:seg.retreat_end + 1], seg.touches[0], "retreat"),
+                  (seg.waypoints[seg.retreat_end:seg.approach_start + 1], frozenset(), "path"),
+                  (seg.waypoints[seg.approach_start:], seg.touches[1], "approach")]
+        for piece, touch, kind in pieces:
+            if len(piece) < 2:
+                continue
+            world = type(seg.world)(seg.world.q, seg.world.opening_m, seg.world.poses, seg.world.held, touch)
+            for k, q in enumerate(dense_samples(piece, reach, max_step_m)):
+                scene(world, f"step {seg.step} {seg.arm} {kind} sample {k}", seg.arm, q)
+    for p in out["penetrations"]:
+        failures.append(f"{p.where}: {p.body_a} penetrates {p.body_b} by {-p.distance_m * 1000:.1f} mm")
+    return MotionCheck(tuple(failures), tuple(out["penetrations"]), tuple(out["near"]), tuple(gaps), samples,
+                       float(smallest))
+
+
+def _grasp_gaps(bodies, arm, obj, where, request, failures, finger_links) -> list[tuple[str, float]]:
+    """Gap [m] of each finger of ``arm`` to ``obj`` (its nearest shape); a loose or sunk pad fails."""
+    fingers = {}
+    targets = [(b, T) for b, T in bodies if b.owner == obj]
+    for b, T in bodies:
+        if b.owner == arm and b.group == "hand" and b.name.split(":")[1] in finger_links:
+            link = b.name.split(":")[1]
+            for t, Tt in targets:
+                result = coal.DistanceResult()
+                d = float(coal.distance(b.shape, _transform(T), t.shape, _transform(Tt), request, result))
+                fingers[link] = min(fingers.get(link, np.inf), d)
+    out = []
+    for link, gap in sorted(fingers.items()):
+        out.append((f"{where}: {link}", gap))
+        if abs(gap) > GRASP_GAP_TOL_M:
+            failures.append(f"{where}: {link} is {gap * 1000:.1f} mm from {obj} (a grasp must touch)")
+    if len(fingers) < 2:
+        failures.append(f"{where}: found {len(fingers)} fingers near {obj}")
+    return out
