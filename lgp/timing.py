@@ -1,31 +1,18 @@
 """Time parameterisation of joint paths: toppra within velocity, acceleration and torque limits.
 
-Path. The waypoints (T, 7) [rad] define a joint-space polyline; the path parameter s in [0, 1] is
-its normalised Euclidean arc length. A cubic spline through the waypoints alone overshoots (up to
-0.7 rad between random 6-waypoint paths, out of the joint limits), so the spline is a natural cubic
-(q'' = 0 at the ends: it leaves and enters along the end segments) through *knots on the polyline*:
-the waypoints plus evenly spaced points on every segment, spacing halved until every sample is
-within ``path_tolerance_rad`` (Euclidean) of the polyline. It passes through every waypoint; two
-waypoints give the straight line. Where the spline would still cross a joint limit (a waypoint on
-the limit), that coordinate is squashed smoothly (C2, tanh) into the limit within a band twice the
-overshoot wide, so the path stays strictly inside, and within ~1.2 overshoot of the spline.
+The path is :mod:`lgp.joint_spline`'s (near the waypoint polyline, inside the joint limits). toppra
+(TOPP-RA, seidel solver) maximises the path speed within joint velocity, acceleration and torque
+limits, the torque from ``pin.rnea`` of the arm with the payload added to the tool frame's parent
+joint, tabulated once per path as ``a s̈ + b ṡ² + c``. toppra's limits hold at its gridpoints, so
+they are re-evaluated at candidates between them (exactly: ṡ² is linear in s at toppra's constant s̈
+per interval) and intervals off by more than ``GRID_TOLERANCE`` are split, with their neighbours,
+and solved again. At rest at both ends; toppra's own parameterisation sampled at a fixed rate.
+:func:`limit_violations` re-checks a trajectory from its samples alone (finite differences, rnea).
 
-Timing. toppra (TOPP-RA, seidel solver) maximises the path speed within joint velocity,
-acceleration and torque limits, the torque from Pinocchio's inverse dynamics (``pin.rnea``) of the
-arm with the payload inertia added to the tool frame's parent joint. toppra's constraints hold at
-its gridpoints only; the limits are re-evaluated at candidate points between them (exactly, under
-toppra's constant path acceleration per interval) and intervals exceeding a limit by more than
-``GRID_TOLERANCE`` are split (with their neighbours) and the problem re-solved. Start and end at
-rest. The result is toppra's parameterisation itself (no refitted spline) sampled at a fixed rate.
-
-Check. :func:`limit_violations` trusts none of this: central differences of the sampled positions,
-torques recomputed with ``pin.rnea``, compared with the limits within ``CHECK_RELATIVE_TOLERANCE``.
-
->>> from robots.cell import Q_HOME, make_cell                                    # doctest: +SKIP
->>> arm, payload = make_cell(1).arms[0], Payload(2.0, np.zeros(3))               # doctest: +SKIP
->>> traj = time_path(arm, np.stack([Q_HOME, Q_HOME + 0.3]), payload)             # doctest: +SKIP
->>> traj.duration_s, limit_violations(arm, traj, payload)                        # doctest: +SKIP
-(0.9..., [])
+>>> arm, payload = make_cell(1).arms[0], Payload(2.0, np.zeros(3))   # robots.cell  # doctest: +SKIP
+>>> traj = time_path(arm, np.stack([Q_HOME, Q_HOME + 0.3]), payload)               # doctest: +SKIP
+>>> round(traj.duration_s, 2), limit_violations(arm, traj, payload)               # doctest: +SKIP
+(0.73, [])
 """
 
 from __future__ import annotations
@@ -35,12 +22,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-import toppra
 import toppra.algorithm
 import toppra.constraint
 from scipy.interpolate import CubicHermiteSpline
 
 from lgp.errors import ConfigError, ProblemError, SolverError
+from lgp.joint_spline import fit_joint_spline
+from lgp.path_table import PathTable, TabulatedTorqueConstraint
 from lgp.types import ArmModel
 
 logger = logging.getLogger(__name__)
@@ -48,23 +36,17 @@ logger = logging.getLogger(__name__)
 PANDA_ACCELERATION_LIMITS_RAD_S2 = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])
 """Joint acceleration limits of the Franka Panda (manufacturer's datasheet) [rad/s²]."""
 CHECK_RELATIVE_TOLERANCE = 0.02
-"""Slack of :func:`limit_violations` on velocity, acceleration, torque (finite differences) [-]."""
+"""Slack of :func:`limit_violations` on velocity, acceleration and torque [-] (finite differences)."""
 POSITION_TOLERANCE_RAD = 1e-9
 """Slack of :func:`limit_violations` on the joint position limits [rad]."""
 ZERO_LENGTH_RAD = 1e-9
 """Waypoint steps shorter than this are dropped; a path shorter than this has duration 0 [rad]."""
-MAX_PATH_REFINEMENTS = 8
-"""Knot spacing halvings before the path fit gives up (256 knots on the longest segment)."""
-LIMIT_MARGIN_RAD = 1e-6
-"""The path spline's samples keep this far inside the joint position limits [rad]."""
-SAMPLES_PER_KNOT_INTERVAL = 8
-"""Spline samples per knot interval for the distance to the polyline and the limit overshoot."""
 MIN_GRIDPOINTS = 100
-"""Initial toppra grid: every knot plus this many evenly spaced values of s."""
+"""The initial toppra grid: every knot of the path plus this many evenly spaced values of s."""
 CANDIDATES_PER_INTERVAL = 4
-"""Candidate sub-intervals per initial grid interval: where limits are checked and grid is added."""
+"""Sub-intervals of each initial grid interval: where the limits are checked, where grid is added."""
 GRID_TOLERANCE = 0.005
-"""Relative excess of a limit at a candidate point that makes its grid interval split [-]."""
+"""Relative excess of a limit at a candidate that makes its grid interval split [-]."""
 MAX_GRID_REFINEMENTS = 4
 
 
@@ -104,18 +86,27 @@ class Limits:
     acceleration_rad_s2: np.ndarray
     effort_nm: np.ndarray
 
+    def __post_init__(self):
+        nq = np.shape(self.lower_rad)
+        for name in ("lower_rad", "upper_rad", "velocity_rad_s", "acceleration_rad_s2", "effort_nm"):
+            value = np.asarray(getattr(self, name), dtype=float)
+            if value.shape != nq or len(nq) != 1 or not np.all(np.isfinite(value)):
+                raise ConfigError(f"limits.{name} must be {nq} finite values, got {getattr(self, name)}")
+            if name not in ("lower_rad", "upper_rad") and not np.all(value > 0):
+                raise ConfigError(f"limits.{name} must be > 0, got {value}")
+            object.__setattr__(self, name, value)
+        if not np.all(self.lower_rad < self.upper_rad):
+            raise ConfigError("limits.lower_rad must be below limits.upper_rad")
+
     @classmethod
     def from_arm(cls, arm: ArmModel, velocity_scale: float = 1.0, acceleration_scale: float = 1.0,
                  effort_scale: float = 1.0) -> Limits:
-        """URDF position, velocity and effort limits and the Panda's acceleration limits; the last
-        three scaled by factors in (0, 1]."""
+        """URDF position, velocity, effort limits and the Panda's accelerations, scaled by (0, 1]."""
         for name, scale in (("velocity_scale", velocity_scale), ("acceleration_scale", acceleration_scale),
                             ("effort_scale", effort_scale)):
             if not (np.isfinite(scale) and 0.0 < scale <= 1.0):
                 raise ConfigError(f"limits.{name} must be in (0, 1], got {scale}")
         model = arm.model
-        if model.nv != len(PANDA_ACCELERATION_LIMITS_RAD_S2):
-            raise ConfigError(f"limits: acceleration limits are for a 7-dof Panda, arm has nv={model.nv}")
         return cls(model.lowerPositionLimit.copy(), model.upperPositionLimit.copy(),
                    velocity_scale * model.velocityLimit, acceleration_scale * PANDA_ACCELERATION_LIMITS_RAD_S2,
                    effort_scale * model.effortLimit)
@@ -182,27 +173,24 @@ def time_path(arm: ArmModel, waypoints, payload: Payload | None = None, limits: 
     if len(points) == 1:
         zero = np.zeros((1, points.shape[1]))
         return TimedTrajectory(np.zeros(1), points, zero, zero.copy(), 0.0)
-    path, knots_s = _fit_path(points, limits, path_tolerance_rad)
-    model = payload_model(arm, payload)
-    data = model.createData()
+    spline = fit_joint_spline(points, limits.lower_rad, limits.upper_rad, path_tolerance_rad)
+    initial = np.unique(np.r_[spline.knots_s, np.linspace(0.0, 1.0, MIN_GRIDPOINTS)])
+    table = PathTable.build(spline.path, payload_model(arm, payload), np.interp(
+        np.arange((len(initial) - 1) * CANDIDATES_PER_INTERVAL + 1), np.arange(len(initial)) * CANDIDATES_PER_INTERVAL,
+        initial))
+    i, joint = np.unravel_index(np.argmax(np.abs(table.tau_c) / limits.effort_nm), table.tau_c.shape)
+    if abs(table.tau_c[i, joint]) > limits.effort_nm[joint]:
+        raise SolverError(f"holding still at s={table.s[i]:.2f} needs {table.tau_c[i, joint]:+.4g} N·m at joint "
+                          f"{joint + 1} (limit {limits.effort_nm[joint]:.4g} N·m): payload too heavy for this path")
     constraints = [
         toppra.constraint.JointVelocityConstraint(np.stack([-limits.velocity_rad_s, limits.velocity_rad_s], 1)),
         toppra.constraint.JointAccelerationConstraint(
             np.stack([-limits.acceleration_rad_s2, limits.acceleration_rad_s2], 1)),
-        toppra.constraint.JointTorqueConstraint(lambda q, qd, qdd: pin.rnea(model, data, q, qd, qdd),
-                                                np.stack([-limits.effort_nm, limits.effort_nm], 1), np.zeros(model.nv)),
+        TabulatedTorqueConstraint(table, limits.effort_nm),
     ]
-    initial = np.unique(np.r_[knots_s, np.linspace(0.0, 1.0, MIN_GRIDPOINTS)])
-    table = _PathTable.build(path, model, np.interp(np.arange((len(initial) - 1) * CANDIDATES_PER_INTERVAL + 1),
-                                                    np.arange(len(initial)) * CANDIDATES_PER_INTERVAL, initial))
-    static = np.abs(table.tau_c) / limits.effort_nm
-    if static.max() > 1.0:
-        i, joint = np.unravel_index(np.argmax(static), static.shape)
-        raise SolverError(f"holding still at s={table.s[i]:.2f} needs {static[i, joint]:.2f}x the effort limit of "
-                          f"joint {joint + 1} ({limits.effort_nm[joint]:.4g} N·m): payload too heavy for this path")
     grid = np.arange(0, len(table.s), CANDIDATES_PER_INTERVAL)
-    for _ in range(MAX_GRID_REFINEMENTS + 1):
-        instance = toppra.algorithm.TOPPRA(constraints, path, gridpoints=table.s[grid], solver_wrapper="seidel")
+    for refinement in range(MAX_GRID_REFINEMENTS + 1):
+        instance = toppra.algorithm.TOPPRA(constraints, spline.path, gridpoints=table.s[grid], solver_wrapper="seidel")
         _, sd_vec, _ = instance.compute_parameterization(0.0, 0.0)
         if sd_vec is None or not np.all(np.isfinite(sd_vec)):
             raise SolverError("toppra found no parameterisation within the velocity, acceleration and torque limits")
@@ -212,11 +200,12 @@ def time_path(arm: ArmModel, waypoints, payload: Payload | None = None, limits: 
         split = np.concatenate([np.arange(grid[k] + 1, grid[k + 1]) for k in bad] + [[]]).astype(int)
         if split.size == 0:
             break
+        if refinement == MAX_GRID_REFINEMENTS:
+            logger.warning("toppra grid exceeds a limit by > %g after %d refinements", GRID_TOLERANCE, refinement)
+            break
         grid = np.union1d(grid, split)
-    else:
-        logger.warning("toppra grid still exceeds a limit by > %g after %d refinements", GRID_TOLERANCE, MAX_GRID_REFINEMENTS)
-    t_s, q, qd, qdd = _sample(path, table.s[grid], sd_vec, samples_per_s)
-    logger.debug("timed %d waypoints, %d knots, %d gridpoints: %.3f s", len(points), len(knots_s), len(grid), t_s[-1])
+    t_s, q, qd, qdd = _sample(spline.path, table.s[grid], sd_vec, samples_per_s)
+    logger.debug("timed %d waypoints, %d gridpoints: %.3f s", len(points), len(grid), t_s[-1])
     return TimedTrajectory(t_s, q, qd, qdd, float(t_s[-1]))
 
 
@@ -276,76 +265,8 @@ def _validate_waypoints(waypoints, limits: Limits) -> np.ndarray:
     return points
 
 
-def _fit_path(points: np.ndarray, limits: Limits, tolerance_rad: float):
-    """Natural cubic spline through knots on the polyline, close to it and inside the limits."""
-    lengths = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    waypoint_s = np.r_[0.0, np.cumsum(lengths)] / lengths.sum()
-    refinement, margin_rad = 0, np.zeros(points.shape[1])
-    for _ in range(2 * MAX_PATH_REFINEMENTS):
-        pieces = np.ceil(lengths / lengths.max() * 2**refinement).astype(int)
-        knots_s = np.concatenate([np.linspace(waypoint_s[i], waypoint_s[i + 1], n, endpoint=False)
-                                  for i, n in enumerate(pieces)] + [[1.0]])
-        knots_q = np.stack([np.interp(knots_s, waypoint_s, column) for column in points.T], axis=1)
-        knots_q = np.clip(knots_q, limits.lower_rad + margin_rad, limits.upper_rad - margin_rad)
-        path = toppra.SplineInterpolator(knots_s, knots_q, bc_type="natural")
-        q = path(np.linspace(0.0, 1.0, SAMPLES_PER_KNOT_INTERVAL * (len(knots_s) - 1) + 1))
-        distance_rad = _distance_to_polyline(q, points).max()
-        excess_rad = np.maximum(q - limits.upper_rad, limits.lower_rad - q).max(axis=0) + LIMIT_MARGIN_RAD
-        if distance_rad > tolerance_rad and refinement < MAX_PATH_REFINEMENTS:
-            refinement += 1
-        elif np.any(excess_rad > 0):
-            margin_rad = margin_rad + 2.0 * np.maximum(excess_rad, 0.0)
-        elif distance_rad <= tolerance_rad:
-            return path, knots_s
-        else:
-            break
-    raise SolverError(f"path spline stays {distance_rad:.3g} rad from the waypoint polyline (path_tolerance_rad="
-                      f"{tolerance_rad}) or crosses a joint limit (knots moved in by {margin_rad.max():.3g} rad)")
-
-
-def _distance_to_polyline(q: np.ndarray, points: np.ndarray) -> np.ndarray:
-    start, step = points[:-1], np.diff(points, axis=0)
-    along = np.einsum("msj,sj->ms", q[:, None, :] - start, step) / np.einsum("sj,sj->s", step, step)
-    nearest = start + np.clip(along, 0.0, 1.0)[..., None] * step
-    return np.linalg.norm(q[:, None, :] - nearest, axis=2).min(axis=1)
-
-
-@dataclass(frozen=True, eq=False)
-class _PathTable:
-    """Candidate points ``s`` (M,) with, for x = ṡ² and u = s̈: velocity ``dq_ds`` √x, acceleration
-    ``d2q_ds2`` x + ``dq_ds`` u and torque ``tau_a`` u + ``tau_b`` x + ``tau_c`` [N·m]."""
-
-    s: np.ndarray
-    dq_ds: np.ndarray
-    d2q_ds2: np.ndarray
-    tau_a: np.ndarray
-    tau_b: np.ndarray
-    tau_c: np.ndarray
-
-    @classmethod
-    def build(cls, path, model: pin.Model, s: np.ndarray) -> _PathTable:
-        data, zero = model.createData(), np.zeros(model.nv)
-        q, dq, ddq = path(s), path(s, 1), path(s, 2)
-        c = np.array([pin.computeGeneralizedGravity(model, data, qi) for qi in q])
-        a = np.array([pin.rnea(model, data, qi, zero, di) for qi, di in zip(q, dq, strict=True)]) - c
-        b = np.array([pin.rnea(model, data, *row) for row in zip(q, dq, ddq, strict=True)]) - c
-        return cls(s, dq, ddq, a, b, c)
-
-    def interval_load(self, grid: np.ndarray, sd_vec: np.ndarray, limits: Limits) -> np.ndarray:
-        """Largest |value| / limit of velocity, acceleration and torque on the candidates of each grid
-        interval (``grid`` indexes ``s``); x is linear in s at constant path acceleration."""
-        x_grid, s_grid = sd_vec**2, self.s[grid]
-        k = np.clip(np.searchsorted(grid, np.arange(len(self.s)), side="right") - 1, 0, len(grid) - 2)
-        u = (np.diff(x_grid) / (2.0 * np.diff(s_grid)))[k, None]
-        x = (x_grid[k] + (self.s - s_grid[k]) / (s_grid[k + 1] - s_grid[k]) * (x_grid[k + 1] - x_grid[k]))[:, None]
-        load = np.maximum.reduce([(np.abs(self.dq_ds) * np.sqrt(x) / limits.velocity_rad_s).max(axis=1),
-                                  (np.abs(self.d2q_ds2 * x + self.dq_ds * u) / limits.acceleration_rad_s2).max(axis=1),
-                                  (np.abs(self.tau_a * u + self.tau_b * x + self.tau_c) / limits.effort_nm).max(axis=1)])
-        return np.maximum.reduceat(load, grid[:-1])
-
-
 def _sample(path, gridpoints, sd_vec, samples_per_s):
-    """toppra's parameterisation (constant path acceleration per grid interval) at a fixed rate."""
+    """toppra's parameterisation (constant s̈ per grid interval) at a fixed rate: t_s, q, qd, qdd."""
     ds = np.diff(gridpoints)
     grid_t = np.r_[0.0, np.cumsum(2.0 * ds / (sd_vec[:-1] + sd_vec[1:]))]
     sdd = (sd_vec[1:] ** 2 - sd_vec[:-1] ** 2) / (2.0 * ds)

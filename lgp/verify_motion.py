@@ -224,13 +224,16 @@ def check_plan(problem, nlp, solution, paths, clearance_m: float = 0.005, max_st
                                     problem.arm(g_arm).finger_links)
     for seg in paths:
         reach = reach_bounds_m(problem.arm(seg.arm))
-        pieces = [(seg.waypoints[:seg.retreat_end + 1], seg.touches[0], "retreat"),
-                  (seg.waypoints[seg.retreat_end:seg.approach_start + 1], frozenset(), "path"),
-                  (seg.waypoints[seg.approach_start:], seg.touches[1], "approach")]
-        for piece, touch, kind in pieces:
+        held = {obj for obj, (holder, _) in seg.world.held.items() if holder == seg.arm}
+        load_touch = frozenset((a, b) for a, b in seg.touches[0] | seg.touches[1] if a in held)
+        pieces = [(seg.waypoints[:seg.retreat_end + 1], seg.touches[0], "retreat", seg.end_openings_m[0]),
+                  (seg.waypoints[seg.retreat_end:seg.approach_start + 1], load_touch, "path", None),
+                  (seg.waypoints[seg.approach_start:], seg.touches[1], "approach", seg.end_openings_m[1])]
+        for piece, touch, kind, opening in pieces:
             if len(piece) < 2:
                 continue
-            world = type(seg.world)(seg.world.q, seg.world.opening_m, seg.world.poses, seg.world.held, touch)
+            openings = {**seg.world.opening_m, **({seg.arm: opening} if opening is not None else {})}
+            world = type(seg.world)(seg.world.q, openings, seg.world.poses, seg.world.held, touch)
             for k, q in enumerate(dense_samples(piece, reach, max_step_m)):
                 scene(world, f"step {seg.step} {seg.arm} {kind} sample {k}", seg.arm, q)
     for p in out["penetrations"]:

@@ -408,6 +408,7 @@ def _keyframe(act: GroundAction, p: BottleParams, scene: dict):
             ctx.grasp(arm, body, half_width[obj])
             if act.name == "pick" and obj != "cap":
                 ctx.touch(obj, support)   # lifted off its support
+                ctx.touch(obj, "table")
                 ctx.attach(obj, arm)
         return build
     if act.name == "place":
@@ -415,7 +416,8 @@ def _keyframe(act: GroundAction, p: BottleParams, scene: dict):
 
         def build(ctx):
             ctx.touch(arm, obj)
-            for body in ([b.name for b in scene["vise"].bodies] if surface == "vise" else [surface]):
+            # the bottle's covering spheres reach below its base: the table under a 5 mm mat too
+            for body in ([b.name for b in scene["vise"].bodies] if surface == "vise" else [surface, "table"]):
                 ctx.touch(obj, body)
             if surface == "vise":
                 jaws = scene["vise"].T_world_jaws

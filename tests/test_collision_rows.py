@@ -67,19 +67,26 @@ def test_box_row_gradient_matches_finite_differences(seed):
         assert np.abs(np.array(J(p)).ravel() - fd).max() < FD_TOL
 
 
-def test_arm_pair_rows_match_a_direct_double_loop():
-    from types import SimpleNamespace
-
-    from lgp.nlp.collision import _sphere_pair_rows
+def test_sphere_pair_rows_match_a_direct_double_loop():
+    from lgp.nlp.collision import sphere_pair_rows
 
     rng = np.random.default_rng(4)
     a, b = rng.normal(size=(3, 5)), rng.normal(size=(3, 4))
-    fa = SimpleNamespace(sphere_radii=rng.uniform(0.01, 0.1, 5), sphere_hand_mask=np.array([0, 0, 1, 1, 0], bool),
-                         sphere_base_mask=np.array([1, 0, 0, 0, 0], bool))
-    fb = SimpleNamespace(sphere_radii=rng.uniform(0.01, 0.1, 4), sphere_hand_mask=np.array([1, 0, 0, 1], bool),
-                         sphere_base_mask=np.zeros(4, bool))
-    rows = np.array(_sphere_pair_rows(fa, fb, ca.DM(a), ca.DM(b))).ravel()
-    expected = [np.sum((a[:, i] - b[:, j]) ** 2) - (fa.sphere_radii[i] + fb.sphere_radii[j]) ** 2
-                for j in range(4) for i in range(5)
-                if not (fa.sphere_hand_mask[i] and fb.sphere_hand_mask[j]) and not fa.sphere_base_mask[i]]
+    ra, rb = rng.uniform(0.01, 0.1, 5), rng.uniform(0.01, 0.1, 4)
+    rows = np.array(sphere_pair_rows(ca.DM(a), ra, ca.DM(b), rb)).ravel()
+    expected = [np.sum((a[:, i] - b[:, j]) ** 2) - (ra[i] + rb[j]) ** 2 for j in range(4) for i in range(5)]
     assert rows.shape == (len(expected),) and np.abs(rows - expected).max() < EXACT
+
+
+def test_box_rows_follow_a_symbolic_box_pose():
+    """A box whose pose is an expression (a carried or placed object) gives the same rows as the
+    same box at that pose given numerically."""
+    rng = np.random.default_rng(5)
+    box = _box()
+    centers = rng.uniform(-0.5, 0.8, (3, 20))
+    T = ca.SX.sym("T", 4, 4)
+    f = ca.Function("f", [T], [sphere_box_rows(ca.DM(centers), np.full(20, 0.03), box, T)])
+    moved = spatial.pose_from_rotation_translation(spatial.rotation_z(1.1), np.array([0.1, 0.2, -0.1]))
+    numeric = Box("b2", moved, box.size_m)
+    expected = np.array(sphere_box_rows(ca.DM(centers), np.full(20, 0.03), numeric)).ravel()
+    assert np.abs(np.array(f(moved)).ravel() - expected).max() < EXACT

@@ -59,7 +59,7 @@ def test_feasible_skeleton_solves_and_pinocchio_agrees(high_mu):
     p = bottle.BottleParams(table_mu=0.6)
     lid = problem.objects["bottle"][:3, 3] + [0, 0, p.bottle_height_m + p.cap_height_m]
     # grasp point at half the cap height below the lid, gripper pointing straight down
-    assert np.abs(T_tcp[:3, 3] - (lid - [0, 0, p.cap_height_m / 2])).max() < POSE_TOL
+    assert np.abs(T_tcp[:3, 3] - (lid - [0, 0, bottle.CAP_GRASP_DEPTH_M])).max() < POSE_TOL
     assert abs(T_tcp[2, 2] + 1.0) < POSE_TOL
     # joint torques from Pinocchio for the wrench the hand exerts (task + extra push, TCP axes);
     # the NLP's own torque constraints must agree with them being within the limits

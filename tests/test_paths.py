@@ -16,7 +16,7 @@ def test_paths_join_keyframes_and_are_collision_free():
     moves = [s for s in result.steps if s.action.startswith("move")]
     assert len(result.paths) == len(moves)
     for segment in result.paths:
-        assert segment.feasible and segment.waypoints.shape == (6, 7)
+        assert segment.feasible and segment.waypoints.shape[1] == 7 and segment.dense_checks > 0
         arm = problem.arm(segment.arm)
         later = [s for s in result.steps if s.index > segment.step and segment.arm in s.configurations]
         np.testing.assert_array_equal(segment.waypoints[-1], later[0].configurations[segment.arm])
@@ -25,7 +25,7 @@ def test_paths_join_keyframes_and_are_collision_free():
         np.testing.assert_array_equal(segment.waypoints[0], start)
         assert np.all(segment.waypoints >= arm.model.lowerPositionLimit - 1e-9)
         assert np.all(segment.waypoints <= arm.model.upperPositionLimit + 1e-9)
-    assert result.verification.checks["path waypoints (mesh clearance)"] == 4 * len(result.paths)
+    assert result.verification.checks["dense mesh samples"] >= sum(len(s.waypoints) for s in result.paths)
 
 
 def test_paths_can_be_switched_off():
@@ -39,6 +39,7 @@ def test_a_clear_straight_line_is_the_path():
     result = solve(bottle.problem(table_mu=0.6, arms=1), PlannerConfig())
     assert result.found and result.verification.passed
     for segment in result.paths:
-        line = np.linspace(segment.waypoints[0], segment.waypoints[-1], len(segment.waypoints))
-        steps = np.diff(segment.waypoints, axis=0)
+        middle = segment.waypoints[segment.retreat_end:segment.approach_start + 1]
+        line = np.linspace(middle[0], middle[-1], len(middle))
+        steps = np.diff(middle, axis=0)
         assert np.sum(steps ** 2) <= np.sum(np.diff(line, axis=0) ** 2) + 1e-9 or not segment.feasible

@@ -79,7 +79,7 @@ def test_sphere_counts_and_fit_time():
     spheres = fit_arm_spheres(model, geometry)
     elapsed = time.perf_counter() - start
     assert elapsed < 1.0  # ~0.2 s here; loose to survive a loaded CI machine
-    assert sum(len(s.radii_m) for s in spheres) <= 40
+    assert sum(len(s.radii_m) for s in spheres) <= 45   # 8 on the hand: the fine model a hand near a tall weight needs
     for s in spheres:
         assert s.centers_m.shape == (len(s.radii_m), 3)
         assert np.all(s.radii_m > 0)

@@ -149,6 +149,7 @@ class StepContext:
         self._nlp.step_touch.add((arm, obj))
         self._nlp.step_opening[arm] = float(opening_m)
         self._nlp.step_grasped.add(arm)
+        self._nlp.grasps.append((self.step, arm, obj, float(opening_m)))
 
     def touch(self, a: str, b: str) -> None:
         """Declare a contact of this keyframe: (arm, obj) lets the arm's hand and fingers touch
@@ -244,6 +245,7 @@ class KeyframeNlp:
     step_touch: set = field(default_factory=set)     # contacts declared by the current step
     step_touches: dict = field(default_factory=dict)  # step -> the contacts it declared (frozenset)
     contact_worlds: dict = field(default_factory=dict)  # (step, arm) -> collision.World at the keyframe
+    approach_openings: dict = field(default_factory=dict)  # (step, arm, "pre" | "post") -> finger travel [m]
     grasps: list = field(default_factory=list)   # (step, arm, obj, finger travel [m]): fingers closed on obj
     step_opening: dict = field(default_factory=dict)  # arm -> finger travel at the current keyframe
     step_grasped: set = field(default_factory=set)   # arms whose fingers close at the current keyframe
@@ -376,6 +378,8 @@ def build(problem: Problem, skeleton: Skeleton, functions: dict, force_choices: 
 APPROACH_DISTANCE_M = 0.05
 """Distance of the pre-contact and post-contact configurations from the contact [m]: back
 along the approach axis (TCP -z) for an empty hand, straight up for a hand holding an object."""
+APPROACH_OPENING_MARGIN_M = 0.01
+"""Finger travel beyond the grasp's on the approach to a grasp [m]: open just enough."""
 APPROACH_WEIGHT = 0.1
 """Weight of ``|q_pre - q|²`` (and post) in the cost: keeps the approach a short joint motion."""
 
@@ -411,14 +415,13 @@ def _add_arm_keyframe(nlp: KeyframeNlp, ctx: StepContext, arm: str, before, move
     holds_after = any(a == arm for a, _ in nlp.attached.values())
     holds_before = any(a == arm for a, _ in before.held.values())
     contact_opening = nlp.step_opening.get(arm, nlp.opening[arm])
-    pre_opening = nlp.opening[arm] if arm in nlp.step_grasped else contact_opening
+    pre_opening = min(f.open_m, contact_opening + APPROACH_OPENING_MARGIN_M) if arm in nlp.step_grasped \
+        else contact_opening
     post_opening = contact_opening if holds_after else f.open_m
     touch = frozenset(nlp.step_touch)
     nlp.step_touches[ctx.step] = touch
     contact = _world(nlp, {**nlp.opening, arm: contact_opening}, touch)
     nlp.contact_worlds[(ctx.step, arm)] = contact
-    if arm in nlp.step_grasped:
-        nlp.grasps.extend((ctx.step, arm, obj, contact_opening) for a, obj in touch if a == arm)
     _add_collisions(nlp, ctx.step, ctx.action, contact, arm, "")
     q = nlp.current_q[arm]
     T_contact = f.tcp(q)
@@ -429,6 +432,7 @@ def _add_arm_keyframe(nlp: KeyframeNlp, ctx: StepContext, arm: str, before, move
         name = f"q_{kind}_{arm}_s{ctx.step}"
         q_k = nlp.variable(name, f.arm.nq, f.lower, f.upper, f.arm.q_home)
         nlp.approaches.append((ctx.step, arm, kind, name))
+        nlp.approach_openings[(ctx.step, arm, kind)] = opening
         nlp.cost += APPROACH_WEIGHT * ca.sumsqr(q_k - q)
         ctx.pose_equal(f"{kind}-contact pose of {arm}", f.tcp(q_k), _offset_target(T_contact, holding))
         held = {o for o, (a, _) in world.held.items() if a == arm}

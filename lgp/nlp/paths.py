@@ -55,6 +55,8 @@ class PathSegment:
     """Contacts declared by the actions before and after the move (allowed on retreat, approach)."""
     world: collision.World | None = None
     """The world the move sees (other arms, objects, the load), evaluated at the solution."""
+    end_openings_m: tuple = (None, None)
+    """The arm's finger travel on the retreat and on the approach [m] (None: ``opening_m``)."""
 
 
 def arm_timeline(problem, skeleton, configurations: dict) -> list[dict]:
@@ -126,9 +128,11 @@ def plan_paths(nlp: KeyframeNlp, solution: KeyframeSolution, waypoints: int = 6,
         world = numeric_world(nlp, nlp.move_worlds[step], solution.x)
         touches = (nlp.step_touches.get(max(earlier), frozenset()) if earlier else frozenset(),
                    nlp.step_touches.get(later[0], frozenset()))
+        openings = (nlp.approach_openings.get((max(earlier), arm, "post")) if earlier else None,
+                    nlp.approach_openings.get((later[0], arm, "pre")))
         segment = _solve_segment(nlp, step, act.label, arm, (start, post, pre, goal), world, touches,
-                                 waypoints, seed, max_step_m)
-        segments.append(dataclasses.replace(segment, world=world))
+                                 waypoints, seed, max_step_m, openings)
+        segments.append(dataclasses.replace(segment, world=world, end_openings_m=openings))
     return tuple(segments)
 
 
@@ -151,11 +155,15 @@ def _dense_violation(rows_f, labels, samples: np.ndarray):
     return labels[worst[0]], int(worst[1]), float(values[worst])
 
 
-def _with_touch(world: collision.World, touch) -> collision.World:
-    return collision.World(world.q, world.opening_m, world.poses, world.held, frozenset(touch))
+def _with_touch(world: collision.World, touch, arm: str | None = None, opening_m=None) -> collision.World:
+    """``world`` with contacts ``touch`` and, if given, ``arm``'s finger travel ``opening_m``."""
+    opening = dict(world.opening_m)
+    if opening_m is not None:
+        opening[arm] = opening_m
+    return collision.World(world.q, opening, world.poses, world.held, frozenset(touch))
 
 
-def _solve_segment(nlp, step, label, arm, ends, world, touches, waypoints, seed, max_step_m):
+def _solve_segment(nlp, step, label, arm, ends, world, touches, waypoints, seed, max_step_m, openings):
     """The path of one move: ``ends`` = (start, post-contact or None, pre-contact or None, goal);
     ``touches`` = the contacts of the actions before and after the move, allowed on the retreat
     from the start and the approach to the goal."""
@@ -163,9 +171,11 @@ def _solve_segment(nlp, step, label, arm, ends, world, touches, waypoints, seed,
     reach = reach_bounds_m(nlp.functions[arm].arm)
     head = [start] + ([post] if post is not None else [])
     tail = ([pre] if pre is not None else []) + [goal]
-    parts = [(np.stack(head), _rows_function(nlp, _with_touch(world, touches[0]), arm)),
-             (np.stack(tail), _rows_function(nlp, _with_touch(world, touches[1]), arm))]
-    middle_rows = _rows_function(nlp, world, arm)
+    parts = [(np.stack(head), _rows_function(nlp, _with_touch(world, touches[0], arm, openings[0]), arm)),
+             (np.stack(tail), _rows_function(nlp, _with_touch(world, touches[1], arm, openings[1]), arm))]
+    held = {obj for obj, (holder, _) in world.held.items() if holder == arm}
+    load_touch = {(a_, b_) for a_, b_ in touches[0] | touches[1] if a_ in held}   # the load near its supports
+    middle_rows = _rows_function(nlp, _with_touch(world, load_touch), arm)
     opening = float(world.opening_m[arm])
     a, b = head[-1], tail[0]
     interior = list(np.linspace(a, b, waypoints))[1:-1]

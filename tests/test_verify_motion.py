@@ -1,0 +1,102 @@
+"""The dense mesh walk of a plan (lgp.verify_motion): a clean plan passes with touching grasps,
+and planted faults (an arm through the table, an open grasp, an object inside another) fail."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from lgp.logic import enumerate_skeletons
+from lgp.nlp import keyframes
+from lgp.nlp.collision import World
+from lgp.nlp.paths import plan_paths
+from lgp.planner import PlannerConfig, _force_choices, solve
+from lgp.verify_motion import GRASP_GAP_TOL_M, check_plan
+from problems import bottle
+from problems.scenarios import build_problem, load_scenarios
+
+
+@pytest.fixture(scope="module")
+def plan():
+    """The GT+SF(M) plan of a bottle on the mat: (problem, nlp, solution, paths)."""
+    problem = bottle.problem(bottle_on="mat", arms=1)
+    config = PlannerConfig()
+    functions = {arm.name: keyframes.ArmFunctions(arm) for arm in problem.arms}
+    skeleton = next(s for s in enumerate_skeletons(problem.initial, problem.goal, problem.actions, 4)
+                    if s.strategy(problem.tag_order) == "GT+SF(M)")
+    choices, reason = _force_choices(problem, skeleton, config)
+    assert not reason
+    nlp = keyframes.build(problem, skeleton, functions, choices, clearance_m=config.clearance_m)
+    solution = keyframes.solve(nlp)
+    assert solution.success, solution.violations[:3]
+    return problem, nlp, solution, plan_paths(nlp, solution)
+
+
+def test_clean_plan_passes_with_touching_pads(plan):
+    problem, nlp, solution, paths = plan
+    check = check_plan(problem, nlp, solution, paths)
+    assert check.failures == () and check.penetrations == ()
+    assert check.samples > 100              # keyframes and every move, densely
+    assert len(check.grasp_gaps_m) == 4     # two pads at the twist's grasp and at the cap's pick
+    assert all(abs(gap) <= GRASP_GAP_TOL_M for _, gap in check.grasp_gaps_m)
+    assert check.min_clearance_m > 0.0
+
+
+def test_an_arm_driven_through_the_table_is_caught(plan):
+    problem, nlp, solution, paths = plan
+    segment = paths[0]
+    down = segment.waypoints.copy()
+    middle = (segment.retreat_end + segment.approach_start) // 2
+    down[middle] = np.array([0.0, 1.7, 0.0, -0.3, 0.0, 1.0, 0.785])   # TCP 62 mm below the table top
+    planted = [dataclasses.replace(segment, waypoints=down)] + list(paths[1:])
+    check = check_plan(problem, nlp, solution, planted)
+    assert any(p.body_b == "table" or p.body_a == "table" for p in check.penetrations)
+    assert any("penetrates" in f for f in check.failures)
+
+
+def test_an_open_hand_at_a_grasp_is_caught(plan):
+    problem, nlp, solution, paths = plan
+    (step, arm), world = next((k, w) for k, w in nlp.contact_worlds.items() if k[0] == nlp.grasps[0][0])
+    loose = dataclasses.replace(nlp, contact_worlds={
+        **nlp.contact_worlds, (step, arm): World(world.q, {**world.opening_m, arm: 0.04}, world.poses, world.held,
+                                                 world.touch)})
+    check = check_plan(problem, loose, solution, paths)
+    assert any("a grasp must touch" in f for f in check.failures)
+
+
+def test_an_object_placed_inside_another_is_caught(plan):
+    problem, nlp, solution, paths = plan
+    (step, arm), world = next(iter(nlp.contact_worlds.items()))
+    inside = dataclasses.replace(nlp, contact_worlds={
+        **nlp.contact_worlds, (step, arm): World(world.q, world.opening_m, {**world.poses, "tool": world.poses["bottle"]},
+                                                 world.held, world.touch)})
+    check = check_plan(problem, inside, solution, paths)
+    assert any({"tool/shaft", "bottle/body"} == {p.body_a, p.body_b} for p in check.penetrations)
+
+
+KNOWN_COLLIDING = {
+    "A1_table_low_mu_two_arms": "the fixture arm's approach passes the twisting arm closer than the spheres allow",
+    "A1_table_low_mu_one_arm_no_mat": "the carried bottle grazes a vise jaw; the side-grasp retreat swings the "
+                                      "hand into the neck (joint-space straight line)",
+    "nut_one_arm": "the approach to the nut with the fingers half open meets the weight in the sphere model",
+}
+
+
+def _scenario_params():
+    """Every scenario with an expected plan; the known colliding ones run as strict xfails (a
+    fix makes them fail loudly, so this list must shrink with it)."""
+    return [pytest.param(s, id=s.name, marks=[pytest.mark.xfail(strict=True, reason=KNOWN_COLLIDING[s.name])]
+                         if s.name in KNOWN_COLLIDING else [])
+            for s in load_scenarios() if s.expected_strategy]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", _scenario_params())
+def test_every_scenario_plan_walks_clean(scenario):
+    result = solve(build_problem(scenario), PlannerConfig(forbid=frozenset(scenario.forbid)))
+    assert result.found and result.strategy == scenario.expected_strategy
+    assert len(result.steps) == scenario.expected_steps
+    motion = result.verification.motion
+    assert result.verification.passed, result.verification.failures[:3]
+    assert motion.penetrations == () and motion.samples > 100
+    assert all(abs(gap) <= GRASP_GAP_TOL_M for _, gap in motion.grasp_gaps_m)
