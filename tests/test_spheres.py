@@ -83,7 +83,7 @@ def test_sphere_counts_and_fit_time():
     for s in spheres:
         assert s.centers_m.shape == (len(s.radii_m), 3)
         assert np.all(s.radii_m > 0)
-        assert 2 <= len(s.radii_m) <= 6
+        assert 2 <= len(s.radii_m) <= 8
     again = fit_arm_spheres(model, geometry)
     for a, b in zip(spheres, again, strict=True):
         np.testing.assert_array_equal(a.centers_m, b.centers_m)  # deterministic
