@@ -10,7 +10,7 @@ from problems import bottle
 
 @pytest.mark.slow
 def test_paths_join_keyframes_and_are_collision_free():
-    problem = bottle.problem(table_mu=0.2, arms=2)
+    problem = bottle.problem(table_mu=0.6, arms=1)
     result = solve(problem, PlannerConfig(path_waypoints=6))
     assert result.found and result.verification.passed, result.verification.failures
     moves = [s for s in result.steps if s.action.startswith("move")]

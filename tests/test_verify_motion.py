@@ -5,6 +5,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from known_faults import KNOWN_COLLIDING, KNOWN_UNSOLVED
 
 from lgp.logic import enumerate_skeletons
 from lgp.nlp import keyframes
@@ -67,26 +68,19 @@ def test_an_open_hand_at_a_grasp_is_caught(plan):
 def test_an_object_placed_inside_another_is_caught(plan):
     problem, nlp, solution, paths = plan
     (step, arm), world = next(iter(nlp.contact_worlds.items()))
+    poses = {**world.poses, "tool": world.poses["bottle"]}
     inside = dataclasses.replace(nlp, contact_worlds={
-        **nlp.contact_worlds, (step, arm): World(world.q, world.opening_m, {**world.poses, "tool": world.poses["bottle"]},
-                                                 world.held, world.touch)})
+        **nlp.contact_worlds, (step, arm): World(world.q, world.opening_m, poses, world.held, world.touch)})
     check = check_plan(problem, inside, solution, paths)
     assert any({"tool/shaft", "bottle/body"} == {p.body_a, p.body_b} for p in check.penetrations)
-
-
-KNOWN_COLLIDING = {
-    "A1_table_low_mu_two_arms": "the fixture arm's approach passes the twisting arm closer than the spheres allow",
-    "A1_table_low_mu_one_arm_no_mat": "the carried bottle grazes a vise jaw; the side-grasp retreat swings the "
-                                      "hand into the neck (joint-space straight line)",
-    "nut_one_arm": "the approach to the nut with the fingers half open meets the weight in the sphere model",
-}
 
 
 def _scenario_params():
     """Every scenario with an expected plan; the known colliding ones run as strict xfails (a
     fix makes them fail loudly, so this list must shrink with it)."""
-    return [pytest.param(s, id=s.name, marks=[pytest.mark.xfail(strict=True, reason=KNOWN_COLLIDING[s.name])]
-                         if s.name in KNOWN_COLLIDING else [])
+    known = {**KNOWN_COLLIDING, **KNOWN_UNSOLVED}
+    return [pytest.param(s, id=s.name, marks=[pytest.mark.xfail(strict=True, reason=known[s.name])]
+                         if s.name in known else [])
             for s in load_scenarios() if s.expected_strategy]
 
 

@@ -387,7 +387,8 @@ APPROACH_WEIGHT = 0.1
 def _world(nlp: KeyframeNlp, opening: dict | None = None, touch=frozenset()) -> collision.World:
     """The collision world of the NLP's current state (object poses, held objects)."""
     poses = {obj: T for obj, T in nlp.poses.items() if obj not in nlp.attached}
-    return collision.World(dict(nlp.current_q), dict(opening or nlp.opening), poses, dict(nlp.attached), frozenset(touch))
+    return collision.World(dict(nlp.current_q), dict(opening or nlp.opening), poses, dict(nlp.attached),
+                           frozenset(touch))
 
 
 def _enter_move(nlp: KeyframeNlp, step: int, arm: str, q_vars: dict) -> None:
