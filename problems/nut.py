@@ -63,7 +63,7 @@ class NutParams:
     spanner_thickness_m: float = 0.008  # chosen
     weight_footprint_m: float = 0.06  # block length along the beam (and width): chosen, graspable
     weight_density_kgm3: float = 7850.0  # steel: chosen; block height = m / (ρ · footprint²)
-    bolt_clearance_m: float = 0.04   # closest weight edge to the bolt axis: chosen, clears the hand on the nut
+    bolt_clearance_m: float = 0.048  # closest weight edge to the bolt axis: chosen, clears the hand (its spheres 40 mm from the axis, plus the 5 mm clearance)
     fixture_grasp_x_m: float = 0.125  # RF grasp along the beam from the bolt: chosen, halfway to the
     # spanner's grasp (halves the wrist load at SP), 0.125 m clear of either hand
 
@@ -231,16 +231,20 @@ SPANNER_TAIL_M = 0.03
 SPANNER_RACK_HEIGHT_M = 0.03
 """Height of the rack under the spanner's head half [m] (chosen): the spanner rests on it with
 its handle overhanging, so the fingers closing on the handle clear the table."""
-WEIGHT_GRASP_MIN_HEIGHT_M = 0.02
-"""Lowest TCP height above a block's base for a top-down grasp [m] (chosen: fingertips clear
-of the table); lower blocks are grasped at their top face."""
+WEIGHT_GRASP_MIN_HEIGHT_M = 0.0145
+"""Lowest TCP height above a block's base for a top-down grasp [m]: the fingertips (9.45 mm past
+the TCP) stay 5 mm above the table."""
+WEIGHT_GRASP_DEPTH_M = 0.015
+"""TCP below a block's top for a top-down grasp [m]: the pads (±9.25 mm about the TCP) on the
+block's upper sides, the hand's face (37.4 mm behind the TCP) 22 mm above its top."""
 
 
 def weight_grasp_offset_m(height_m: float) -> float:
-    """Height of a weight's top-down grasp (TCP) above the block's centre [m]: the centre,
-    raised to ``WEIGHT_GRASP_MIN_HEIGHT_M`` above the base for low blocks (at most the top).
-    The lifting chain's wrench is a pure vertical force, so the offset changes no margin."""
-    return min(max(height_m / 2, WEIGHT_GRASP_MIN_HEIGHT_M), height_m) - height_m / 2
+    """Height of a weight's top-down grasp (TCP) above the block's centre [m]:
+    ``WEIGHT_GRASP_DEPTH_M`` below its top, at least ``WEIGHT_GRASP_MIN_HEIGHT_M`` above its base
+    (at most the top). The lifting chain's wrench is a pure vertical force, so the offset changes
+    no margin."""
+    return min(max(height_m - WEIGHT_GRASP_DEPTH_M, WEIGHT_GRASP_MIN_HEIGHT_M), height_m) - height_m / 2
 
 
 def spanner_total_m(p: NutParams) -> float:
@@ -321,14 +325,14 @@ def fixture_chain(kind: str, fixture: str, p: NutParams, effort: np.ndarray | No
 
 
 def weight_pick_chain(arm: str, weight: str, p: NutParams, effort: np.ndarray, mass_kg: float) -> Chain:
-    """Lifting a weight block: a top-down grasp at the block's mid-height holds its gravity.
+    """Lifting a weight block: a top-down grasp near the block's top holds its gravity.
 
     Task frame: the block's centre of mass (world-aligned up to yaw). The hand supplies
     ``-m g`` (upwards), tangential to the pads: stable iff ``m g < 2 μ N`` (≈ 5.1 kg at 50 N,
     μ 0.5).
     """
     offset = weight_grasp_offset_m(weight_height_m(p, mass_kg))
-    tcp = lambda v: common.top_grasp(offset, v["grasp_yaw"])  # noqa: E731
+    tcp = constant_pose(common.top_grasp(offset, np.pi / 2))   # closing along world x (see the keyframe)
     joints = (common.grasp_joint(f"grasp {arm} on {weight}", tcp, "finger_mu", "pad_radius", "grip"),
               _robot_joint(arm, effort))
     return Chain(f"lift {weight}", lambda v: -gravity_wrench("weight_mass")(v), joints)
@@ -483,7 +487,7 @@ def _scene(cell, p: NutParams, beam_xy_m, spanner_xy_m, weights_xy_m) -> dict:
     spanner_xy = center + np.array([0.15, 0.15]) if spanner_xy_m is None else _xy("spanner_xy_m", spanner_xy_m)
     n = len(p.weights_kg)
     if weights_xy_m is None:
-        pitch = p.weight_footprint_m + 0.03
+        pitch = p.weight_footprint_m + 0.06   # 60 mm between blocks: a hand fits beside a tall one
         weights_xy = [center + np.array([-0.15, -0.5 * pitch * (n - 1) + pitch * k]) for k in range(n)]
     else:
         if not isinstance(weights_xy_m, tuple | list) or len(weights_xy_m) != n:
@@ -567,7 +571,10 @@ class _Semantics:
             chains = (replace(twist_chain(act.name, arm, p, self.effort[arm]), driven_by=arm),
                       replace(fixture_chain(act.name, fixture, p, self.effort.get(fixture)), driven_by=arm,
                               drive_sign=-1.0))
-            params = (yaw,) if act.name == "finger_twist_nut" else ()
+            # the hand's long side across the beam (either way round: the nut is symmetric) keeps it
+            # clear of a weight standing beside the bolt
+            across = ContinuousParam("grasp_yaw", -np.pi / 4, np.pi / 4, 0.0, "rad", affects_force=False)
+            params = (across,) if act.name == "finger_twist_nut" else ()
             if is_weight:
                 lo, hi = weight_position_bounds(p)
                 params += (ContinuousParam("weight_position_m", lo, hi, 0.5 * (lo + hi), "m"),)
@@ -576,7 +583,7 @@ class _Semantics:
         if act.name == "pick" and act.args[1].startswith("weight"):
             arm, weight = act.args[0], act.args[1]
             physical = physical_values(p, self._mass(weight))
-            return ActionSemantics(params=(yaw,),
+            return ActionSemantics(params=(),
                                    chains=(weight_pick_chain(arm, weight, p, self.effort[arm],
                                                              self._mass(weight)),),
                                    physical=physical, kinds=PERTURBATION_KINDS, arms=(arm,),
@@ -624,15 +631,13 @@ def _keyframe(act: GroundAction, p: NutParams, scene: dict):
             return build
 
         def build(ctx):
-            import casadi as ca
-
             T_weight = ctx.object_pose(obj)
             ctx.set_task_frame(T_weight)
-            yaw = ctx.param("grasp_yaw")
-            # parallel jaws on two opposite faces of the square block: yaw a multiple of pi/2
-            ctx.equal(f"grasp {obj} on its faces", ca.sin(2 * yaw))
+            # parallel jaws on the block's two faces normal to world x (either way round): the blocks
+            # stand in a column along y, so the hand's long side stays clear of the neighbours
             offset = weight_grasp_offset_m(float(scene["sizes"][obj][2]))
-            ctx.gripper_at(f"grasp {obj}", arm, spatial.compose(T_weight, common.top_grasp(offset, yaw)))
+            ctx.gripper_at(f"grasp {obj}", arm, spatial.compose(T_weight, common.top_grasp(offset, np.pi / 2)),
+                           either_closing_sign=True)
             ctx.grasp(arm, obj, p.weight_footprint_m / 2)
             ctx.touch(obj, "table")
             ctx.attach(obj, arm)
@@ -681,7 +686,7 @@ def _keyframe(act: GroundAction, p: NutParams, scene: dict):
             ctx.set_task_frame(T_world_nut)
             if act.name == "finger_twist_nut":
                 target = spatial.compose(T_world_nut, tcp_in_nut(act.name, p)({"grasp_yaw": ctx.param("grasp_yaw")}))
-                ctx.gripper_at("fingers on nut", arm, target)
+                ctx.gripper_at("fingers on nut", arm, target, either_closing_sign=True)
                 ctx.grasp(arm, "nut", p.nut_radius_m)
                 ctx.touch(arm, "beam")   # fingertips 5 mm above the beam: closer than the spheres resolve
             else:

@@ -376,8 +376,14 @@ def build(problem: Problem, skeleton: Skeleton, functions: dict, force_choices: 
 
 
 APPROACH_DISTANCE_M = 0.05
-"""Distance of the pre-contact and post-contact configurations from the contact [m]: back
-along the approach axis (TCP -z) for an empty hand, straight up for a hand holding an object."""
+"""Distance of the pre-contact and post-contact configurations from the contact [m], back along
+the approach axis (TCP -z), for an empty hand."""
+LIFT_DISTANCE_M = 0.10
+"""Distance of the pre- and post-contact configurations straight above the contact [m] for a hand
+holding an object (clears a load's covering spheres of a 60 mm vise jaw or a rack)."""
+STRAIGHTNESS_TOL_M = 0.005
+"""Largest distance of the TCP at the joint-space midpoint of an approach or retreat from the
+straight line's midpoint [m]: the joint-space line then moves the hand nearly straight."""
 APPROACH_OPENING_MARGIN_M = 0.01
 """Finger travel beyond the grasp's on the approach to a grasp [m]: open just enough."""
 APPROACH_WEIGHT = 0.1
@@ -405,7 +411,7 @@ def _offset_target(T_contact, holding: bool):
     """T_world_tcp of a pre- or post-contact pose: lifted if holding, else backed off along the
     approach axis."""
     if holding:
-        return spatial.compose(ca.DM(spatial.translation(np.array([0.0, 0.0, APPROACH_DISTANCE_M]))), T_contact)
+        return spatial.compose(ca.DM(spatial.translation(np.array([0.0, 0.0, LIFT_DISTANCE_M]))), T_contact)
     return spatial.compose(T_contact, ca.DM(spatial.translation(np.array([0.0, 0.0, -APPROACH_DISTANCE_M]))))
 
 
@@ -421,10 +427,20 @@ def _add_arm_keyframe(nlp: KeyframeNlp, ctx: StepContext, arm: str, before, move
     post_opening = contact_opening if holds_after else f.open_m
     touch = frozenset(nlp.step_touch)
     nlp.step_touches[ctx.step] = touch
+    q = nlp.current_q[arm]
     contact = _world(nlp, {**nlp.opening, arm: contact_opening}, touch)
+    # an object this step puts down is still in the hand at the contact: it is checked as held
+    released = {obj: held for obj, held in before.held.items() if obj not in contact.held and held[0] == arm}
+    contact = collision.World(contact.q, contact.opening_m, {o: T for o, T in contact.poses.items()
+                                                              if o not in released},
+                              {**contact.held, **released}, touch)
     nlp.contact_worlds[(ctx.step, arm)] = contact
     _add_collisions(nlp, ctx.step, ctx.action, contact, arm, "")
-    q = nlp.current_q[arm]
+    for kind, opening in (("arriving", pre_opening), ("leaving", post_opening)):
+        if abs(opening - contact_opening) > 1e-9 and (kind == "arriving" or moves_later):
+            # the hand reaches the contact with its approach opening and opens there to leave
+            _add_collisions(nlp, ctx.step, ctx.action, _replace_world(contact, arm, q, opening, touch), arm,
+                            f"{kind} ")
     T_contact = f.tcp(q)
     configs = [("pre", before, pre_opening, holds_before)]
     if moves_later:
@@ -435,7 +451,11 @@ def _add_arm_keyframe(nlp: KeyframeNlp, ctx: StepContext, arm: str, before, move
         nlp.approaches.append((ctx.step, arm, kind, name))
         nlp.approach_openings[(ctx.step, arm, kind)] = opening
         nlp.cost += APPROACH_WEIGHT * ca.sumsqr(q_k - q)
-        ctx.pose_equal(f"{kind}-contact pose of {arm}", f.tcp(q_k), _offset_target(T_contact, holding))
+        T_k = _offset_target(T_contact, holding)
+        ctx.pose_equal(f"{kind}-contact pose of {arm}", f.tcp(q_k), T_k)
+        midpoint = f.tcp((q_k + q) / 2)[:3, 3] - (T_k[:3, 3] + T_contact[:3, 3]) / 2
+        nlp.add(ctx.step, ctx.action, f"{kind}-contact motion of {arm} straight", STRAIGHTNESS_TOL_M ** 2
+                - ca.sumsqr(midpoint), 0.0, ca.inf, lazy=True)   # lazy: seeds solve the poses first
         held = {o for o, (a, _) in world.held.items() if a == arm}
         k_touch = frozenset((a, b) for a, b in touch if a in held)
         k_world = _replace_world(world, arm, q_k, opening, k_touch)
@@ -523,12 +543,25 @@ SEED_TRIES = 6
 seeded perturbations of the current guess."""
 
 
-def _seed_solver(nlp: KeyframeNlp, blocks: dict, step: int):
+def _seed_step(nlp: KeyframeNlp, blocks: dict, c: Constraint) -> int:
+    """The step whose seeding solves ``c``: the latest step among the variables it depends on
+    (a later step's condition on an earlier placement is met where that placement is chosen),
+    else the step that added it. Cached on the NLP."""
+    key = ("seed step", id(c))
+    if key not in nlp.cache:
+        steps = [variable_step(name)[1] for name, (_, _, sym) in blocks.items()
+                 if ca.depends_on(c.expr, sym)]
+        nlp.cache[key] = max(steps, default=c.step)
+    return nlp.cache[key]
+
+
+def _seed_solver(nlp: KeyframeNlp, blocks: dict, step: int, extra: tuple = ()):
     """IPOPT for one step's own variables, built once per NLP: parameters are the other
-    variables and the reference the step stays close to; None if the step has nothing to do."""
+    variables and the reference the step stays close to; None if the step has nothing to do.
+    ``extra`` are lazy constraints to include (those the eager solution came close to)."""
     own = [(a, b, sym) for name, (a, b, sym) in blocks.items() if variable_step(name)[1] == step]
     rest = [(a, b, sym) for name, (a, b, sym) in blocks.items() if variable_step(name)[1] != step]
-    cons = [c for c in nlp.constraints if c.step == step and not c.lazy]
+    cons = [c for c in nlp.constraints if not c.lazy and _seed_step(nlp, blocks, c) == step] + list(extra)
     if not own or not cons:
         return None
     idx = np.concatenate([np.arange(a, b) for a, b, _ in own])
@@ -570,26 +603,60 @@ def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, 
         entry = nlp.cache[step]
         if entry is None:
             continue
-        solver, g_value, idx, pidx, lo, hi = entry
-        best_x, best_violation = guess[idx], np.inf
+        idx = entry[2]
         starts = [guess[idx], home[idx]] + [np.clip(guess[idx] + rng.normal(0.0, 0.8, idx.size), lbx[idx], ubx[idx])
                                             for _ in range(SEED_TRIES - 2)]
-        for start in starts:
-            params = np.concatenate([guess[pidx], guess[idx]])
-            try:
-                out = solver(x0=start, p=params, lbx=lbx[idx], ubx=ubx[idx], lbg=lo, ubg=hi)
-            except RuntimeError as err:  # evaluation errors are logged; the next start is tried
-                log.info("seeding step %d failed: %s", step, err)
-                continue
-            xk = np.clip(np.array(out["x"]).ravel(), lbx[idx], ubx[idx])
-            values = np.array(g_value(xk, params)).ravel()
-            violation = float(np.max(np.maximum(lo - values, values - hi), initial=0.0))
-            if violation < best_violation:
-                best_x, best_violation = xk, violation
-            if violation <= CONSTRAINT_TOLERANCE:
-                break
+        best_x, _ = _seed_starts(entry, guess, starts, lbx, ubx, step)
         guess[idx] = best_x
+        close = _close_lazy(nlp, blocks, step, guess)
+        if close:   # solve again with the collision rows the eager solution came close to
+            key = (step, tuple(id(c) for c in close))
+            if key not in nlp.cache:
+                nlp.cache[key] = _seed_solver(nlp, blocks, step, tuple(close))
+            best_x, violation = _seed_starts(nlp.cache[key], guess, [guess[idx]] + starts[1:3], lbx, ubx, step)
+            if violation <= CONSTRAINT_TOLERANCE:
+                guess[idx] = best_x
     return guess
+
+
+def _seed_starts(entry, guess, starts, lbx, ubx, step):
+    """(best x of the step's own variables, its largest violation) over ``starts``."""
+    solver, g_value, idx, pidx, lo, hi = entry
+    best_x, best_violation = guess[idx], np.inf
+    for start in starts:
+        params = np.concatenate([guess[pidx], guess[idx]])
+        try:
+            out = solver(x0=start, p=params, lbx=lbx[idx], ubx=ubx[idx], lbg=lo, ubg=hi)
+        except RuntimeError as err:  # evaluation errors are logged; the next start is tried
+            log.info("seeding step %d failed: %s", step, err)
+            continue
+        xk = np.clip(np.array(out["x"]).ravel(), lbx[idx], ubx[idx])
+        values = np.array(g_value(xk, params)).ravel()
+        violation = float(np.max(np.maximum(lo - values, values - hi), initial=0.0))
+        if violation < best_violation:
+            best_x, best_violation = xk, violation
+        if violation <= CONSTRAINT_TOLERANCE:
+            break
+    return best_x, best_violation
+
+
+def _close_lazy(nlp: KeyframeNlp, blocks: dict, step: int, guess: np.ndarray) -> list:
+    """The lazy constraint blocks seeded at ``step`` that have a row below zero at ``guess``."""
+    key = ("lazy of step", step)
+    if key not in nlp.cache:
+        lazy = [c for c in nlp.constraints if c.lazy and _seed_step(nlp, blocks, c) == step]
+        f = ca.Function("lazy_step", [nlp.x()], [ca.vertcat(*[c.expr for c in lazy])]) if lazy else None
+        nlp.cache[key] = (lazy, f)
+    lazy, f = nlp.cache[key]
+    if f is None:
+        return []
+    values, out, i = np.array(f(guess)).ravel(), [], 0
+    for c in lazy:
+        n = c.expr.numel()
+        if np.min(values[i:i + n]) < 0.0:
+            out.append(c)
+        i += n
+    return out
 
 
 LAZY_ACTIVATION_M2 = 0.01

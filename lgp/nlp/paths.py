@@ -27,7 +27,7 @@ import numpy as np
 from lgp.nlp import collision
 from lgp.nlp.keyframes import MOVE_ACTIONS, KeyframeNlp, KeyframeSolution, solve
 
-REFINEMENTS = 2
+REFINEMENTS = 3
 """Times a path whose dense check fails is re-solved with twice the waypoints."""
 DENSE_TOLERANCE_M2 = 1e-6
 """A sphere row down to -this [m²] passes the dense check (IPOPT's tolerance at the ends)."""
@@ -218,11 +218,14 @@ def _solve_interior(nlp, world, step, label, arm, a, b, n: int, seed: int):
         guess = a + (b - a) * k / (n + 1)
         path.append(path_nlp.variable(f"q_{arm}_w{k}_s{step}", f.arm.nq, f.lower, f.upper, guess))
     path.append(ca.DM(b))
-    for k in range(1, n + 1):
-        k_world = collision.World({**world.q, arm: path[k]}, world.opening_m, world.poses, world.held, world.touch)
+    # rows at every waypoint and at the midpoint of every segment (motion between waypoints)
+    checked = [(f"waypoint {k}", path[k]) for k in range(1, n + 1)]
+    checked += [(f"segment {k} midpoint", (path[k] + path[k + 1]) / 2) for k in range(n + 1)]
+    for where, q_k in checked:
+        k_world = collision.World({**world.q, arm: q_k}, world.opening_m, world.poses, world.held, world.touch)
         for name, expr, lazy in collision.collision_rows(nlp.problem, nlp.functions, k_world, (arm,),
                                                          nlp.clearance_m):
-            path_nlp.add(step, f"{label} waypoint {k}", name, expr, 0.0, ca.inf, lazy=lazy)
+            path_nlp.add(step, f"{label} {where}", name, expr, 0.0, ca.inf, lazy=lazy)
     for k in range(n + 1):
         path_nlp.cost += ca.sumsqr(path[k + 1] - path[k])
     solution = solve(path_nlp, starts=2, seed=seed)
