@@ -63,8 +63,8 @@ class NutParams:
     spanner_thickness_m: float = 0.008  # chosen
     weight_footprint_m: float = 0.06  # block length along the beam (and width): chosen, graspable
     weight_density_kgm3: float = 7850.0  # steel: chosen; block height = m / (ρ · footprint²)
-    bolt_clearance_m: float = 0.048  # closest weight edge to the bolt axis: chosen, clears the hand on the nut
-    # (its collision spheres reach 40 mm from the axis, plus the 5 mm clearance)
+    bolt_clearance_m: float = 0.042  # closest weight edge to the bolt axis: chosen, clears the hand on the nut
+    # (its collision spheres reach 35 mm from the axis, plus the 5 mm clearance)
     fixture_grasp_x_m: float = 0.125  # RF grasp along the beam from the bolt: chosen, halfway to the
     # spanner's grasp (halves the wrist load at SP), 0.125 m clear of either hand
 

@@ -2,12 +2,7 @@
 them as strict expected failures (or expect their verification to fail), so a fix shows up as a
 test to update and these lists can only shrink."""
 
-KNOWN_COLLIDING = {
-    "A1_table_low_mu_two_arms": "the fixture arm's approach passes the twisting arm closer than the spheres allow",
-    "A1_table_low_mu_one_arm_no_mat": "the carried bottle grazes a vise jaw; the side-grasp retreat swings the "
-                                      "hand into the neck (joint-space straight line)",
-    "nut_one_arm": "the approach to the nut with the fingers half open meets the weight in the sphere model",
-}
+KNOWN_COLLIDING: dict[str, str] = {}
 """Plans found with the expected strategy whose verification (dense mesh walk or path NLP) fails."""
 
 KNOWN_UNSOLVED = {

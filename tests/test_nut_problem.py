@@ -82,8 +82,8 @@ def moment_capacity(p: nut.NutParams, mass_kg, x_m, mu=None):
 def test_weight_fixture_threshold_against_design_estimate():
     """DESIGN estimates the beam's capacity as μ g (m_beam + m_w) L/2, i.e. ≈ 1.45 kg at 3 N·m.
     That holds for a weight over the bolt; ours must sit at least ``bolt_clearance_m`` off it,
-    which unloads the far end, so the exact friction-cone threshold is higher (1.83 kg): within
-    0.5 kg of the estimate, and the same weights (2, 3, 4.5 kg) pass. The pre-check's margin is
+    which unloads the far end, so the exact friction-cone threshold is higher (1.99 kg at the 48 mm
+    the hand on the nut needs), still below the 2 kg block: the same weights (2, 3, 4.5 kg) pass. The pre-check's margin is
     checked against the closed form 1 - t_z / capacity at three positions (to 1e-6)."""
     problem, p = _problem(1, 3.0), nut.NutParams()
     margins, feasible = [], []
@@ -102,7 +102,7 @@ def test_weight_fixture_threshold_against_design_estimate():
     masses = np.linspace(0.0, 5.0, 50001)
     exact = masses[np.argmax(moment_capacity(p, masses, hi) >= 3.0)]
     assert 1.4 < design < 1.5
-    assert design < exact < design + 0.5
+    assert design < exact < 2.0
     assert feasible == [m >= exact for m in p.weights_kg] == [m >= design for m in p.weights_kg]
     assert all(a <= b for a, b in zip(margins, margins[1:], strict=False))
 

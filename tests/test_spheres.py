@@ -79,11 +79,11 @@ def test_sphere_counts_and_fit_time():
     spheres = fit_arm_spheres(model, geometry)
     elapsed = time.perf_counter() - start
     assert elapsed < 1.0  # ~0.2 s here; loose to survive a loaded CI machine
-    assert sum(len(s.radii_m) for s in spheres) <= 45   # 8 on the hand: the fine model a hand near a tall weight needs
+    assert sum(len(s.radii_m) for s in spheres) <= 52   # 16 on the hand: the fine model a hand near a tall weight needs
     for s in spheres:
         assert s.centers_m.shape == (len(s.radii_m), 3)
         assert np.all(s.radii_m > 0)
-        assert 2 <= len(s.radii_m) <= 8
+        assert 2 <= len(s.radii_m) <= 16
     again = fit_arm_spheres(model, geometry)
     for a, b in zip(spheres, again, strict=True):
         np.testing.assert_array_equal(a.centers_m, b.centers_m)  # deterministic
