@@ -575,7 +575,8 @@ def _seed_solver(nlp: KeyframeNlp, blocks: dict, step: int, extra: tuple = ()):
     return solver, ca.Function("g_step", [xs, ps], [g]), idx, pidx, lo, hi
 
 
-def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, seed: int = 0) -> np.ndarray:
+def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, seed: int = 0,
+                  collisions: bool = True) -> np.ndarray:
     """Improve ``guess`` step by step: solve each step's eager constraints for that step's own
     variables (an IK-like small NLP), the other variables entering as fixed parameters. With
     ``warm_start`` an arm's configuration starts from its previous keyframe's solution."""
@@ -608,7 +609,7 @@ def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, 
                                             for _ in range(SEED_TRIES - 2)]
         best_x, _ = _seed_starts(entry, guess, starts, lbx, ubx, step)
         guess[idx] = best_x
-        close = _close_lazy(nlp, blocks, step, guess)
+        close = _close_lazy(nlp, blocks, step, guess) if collisions else []
         if close:   # solve again with the collision rows the eager solution came close to
             key = (step, tuple(id(c) for c in close))
             if key not in nlp.cache:
@@ -702,7 +703,8 @@ def _cost_function(nlp: KeyframeNlp) -> ca.Function:
     return ca.Function("cost", [nlp.x()], [nlp.cost])
 
 
-def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: float | None = None) -> KeyframeSolution:
+def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: float | None = None,
+          seed_collisions: bool = True) -> KeyframeSolution:
     """Solve with IPOPT from ``starts`` seeded initial guesses; keep the best feasible one.
 
     Every start is first improved step by step (``seed_by_steps``); start 0 begins at the
@@ -723,7 +725,7 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: float | No
         if attempt > 0 and deadline is not None and time.perf_counter() > deadline:
             break   # the planner's time budget is spent: keep what the earlier starts found
         guess = x0 if attempt == 0 else np.clip(x0 + rng.normal(0.0, 0.6, x0.shape), lbx, ubx)
-        guess = seed_by_steps(nlp, guess, warm_start=attempt == 0, seed=seed + attempt)
+        guess = seed_by_steps(nlp, guess, warm_start=attempt == 0, seed=seed + attempt, collisions=seed_collisions)
         if not nlp.violations(guess):  # the step-wise solution already satisfies everything
             best = (True, -float(_cost_function(nlp)(guess)), guess, [])
             break
