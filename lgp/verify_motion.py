@@ -233,7 +233,7 @@ def check_plan(problem, nlp, solution, paths, clearance_m: float = 0.005, max_st
             if len(piece) < 2:
                 continue
             openings = {**seg.world.opening_m, **({seg.arm: opening} if opening is not None else {})}
-            world = type(seg.world)(seg.world.q, openings, seg.world.poses, seg.world.held, touch)
+            world = type(seg.world)(seg.world.q, openings, seg.world.poses, seg.world.held, seg.world.touch | touch)
             for k, q in enumerate(dense_samples(piece, reach, max_step_m)):
                 scene(world, f"step {seg.step} {seg.arm} {kind} sample {k}", seg.arm, q)
     for p in out["penetrations"]:

@@ -65,8 +65,9 @@ class NutParams:
     weight_density_kgm3: float = 7850.0  # steel: chosen; block height = m / (ρ · footprint²)
     bolt_clearance_m: float = 0.042  # closest weight edge to the bolt axis: chosen, clears the hand on the nut
     # (its collision spheres reach 35 mm from the axis, plus the 5 mm clearance)
-    fixture_grasp_x_m: float = 0.125  # RF grasp along the beam from the bolt: chosen, halfway to the
-    # spanner's grasp (halves the wrist load at SP), 0.125 m clear of either hand
+    fixture_grasp_x_m: float = 0.09  # RF grasp along the beam from the bolt: chosen, between the bolt and the
+    # spanner's grasp (the wrist carries t_z (1 - x/L) = 9.6 N·m at 15 N·m), 0.16 m from the spanner hand,
+    # whose forearm then stays clear of the fixture arm's
 
 
 POSITIVE = {"beam_length_m", "beam_width_m", "beam_height_m", "nut_radius_m", "nut_height_m",
@@ -211,8 +212,8 @@ def fixture_tcp_in_nut(p: NutParams) -> np.ndarray:
     fixture must supply the reaction of the nut wrench. For FN that is the pure moment t_z,
     which a top-down grasp turns into wrist torque (joint 7 turns about TCP z): t_z < τ7 at
     the torques FN can twist anyway. For SP the nut also receives the push F = t_z / L along
-    beam y; about a grasp at x its moment is t_z (1 - x / L), so halfway between the bolt and
-    the spanner's grasp (the default x = L/2) the wrist carries t_z / 2 (7.5 N·m at 15 N·m),
+    beam y; about a grasp at x its moment is t_z (1 - x / L), so between the bolt and the
+    spanner's grasp (the default x = 0.09 m = 0.36 L) the wrist carries 0.64 t_z (9.6 N·m at 15 N·m),
     and the push itself lies along the closing axis (resisted by the jaws' geometry). A
     horizontal grasp at the beam's end would carry t_z (1 + x_end / L) ≈ 2.2 t_z about the
     vertical through the 12 N·m joints 5 and 6, and at the beam's mid-height its hand would
@@ -225,6 +226,8 @@ def fixture_tcp_in_nut(p: NutParams) -> np.ndarray:
 
 SPANNER_HEAD_M = 0.03
 """Length of the spanner's open-jaw head beyond the nut axis [m] (chosen)."""
+SPANNER_JAW_WIDTH_M = 0.008
+"""Width of each jaw of the spanner's open head [m] (chosen): the jaws' inner faces on the nut's flats."""
 SPANNER_TAIL_M = 0.03
 """Length of the handle beyond the grasp point [m] (chosen: the finger pads fit on it)."""
 
@@ -443,7 +446,20 @@ def _object_shapes(p: NutParams, scene: dict) -> dict:
     spanner and the weights (boxes centred on their frames). The beam is a fixed box."""
     shapes = {"nut": (Cylinder("nut", np.eye(4), p.nut_radius_m, p.nut_height_m),)}
     for obj, size in scene["sizes"].items():
-        shapes[obj] = (Box(obj, np.eye(4), size),)
+        if obj != "spanner":
+            shapes[obj] = (Box(obj, np.eye(4), size),)
+    # the spanner: its handle from just beyond the nut to the tail, and an open-jaw head whose two
+    # jaws close on the nut's flats (the solid bounding box would overlap the nut it turns)
+    total, t = spanner_total_m(p), p.spanner_thickness_m
+    head_x = -total / 2 + SPANNER_HEAD_M
+    handle_start = head_x + p.nut_radius_m + SPANNER_JAW_WIDTH_M
+    handle = Box("handle", spatial.translation(np.array([(handle_start + total / 2) / 2, 0.0, 0.0])),
+                 np.array([total / 2 - handle_start, p.spanner_width_m, t]))
+    jaw_length = handle_start + total / 2
+    jaws = tuple(Box(f"jaw {side}", spatial.translation(np.array(
+        [-total / 2 + jaw_length / 2, sign * (p.nut_radius_m + SPANNER_JAW_WIDTH_M / 2), 0.0])),
+        np.array([jaw_length, SPANNER_JAW_WIDTH_M, t])) for side, sign in (("left", 1.0), ("right", -1.0)))
+    shapes["spanner"] = (handle, *jaws)
     return shapes
 
 
@@ -693,6 +709,7 @@ def _keyframe(act: GroundAction, p: NutParams, scene: dict):
                 ctx.object_at("spanner head on nut", "spanner", T_spanner_head(p), T_world_nut)
                 ctx.touch("spanner", "nut")    # the open-jaw head around the nut
                 ctx.touch("spanner", "beam")   # the head rests just above the beam
+                ctx.touch(arm, "beam")         # fingertips 5 mm above the beam: closer than the spheres resolve
             if fixture.startswith("weight"):
                 T = _weight_in_beam(ctx, fixture, T_world_beam)
                 ctx.equal(f"{fixture} at the chosen position", T[0, 3] - ctx.param("weight_position_m"))

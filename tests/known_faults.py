@@ -5,8 +5,5 @@ test to update and these lists can only shrink."""
 KNOWN_COLLIDING: dict[str, str] = {}
 """Plans found with the expected strategy whose verification (dense mesh walk or path NLP) fails."""
 
-KNOWN_UNSOLVED = {
-    "nut_beyond_wrist_two_arms": "SP+RF: the keyframe NLP finds no spanner-on-nut and beam-grasp pair that keeps "
-                                 "every body clear (the fixture arm now grasps with the spanner already in place)",
-}
+KNOWN_UNSOLVED: dict[str, str] = {}
 """Scenarios whose expected plan is not found under the full collision model."""

@@ -103,7 +103,6 @@ def test_weight_sits_at_the_pre_checks_position():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=KNOWN_UNSOLVED["nut_beyond_wrist_two_arms"])
 def test_spanner_head_on_the_nut_and_fixture_on_the_beam():
     problem, result = _plan("nut_beyond_wrist_two_arms")
     params = problem.semantics.params

@@ -245,6 +245,8 @@ class KeyframeNlp:
     step_touch: set = field(default_factory=set)     # contacts declared by the current step
     step_touches: dict = field(default_factory=dict)  # step -> the contacts it declared (frozenset)
     contact_worlds: dict = field(default_factory=dict)  # (step, arm) -> collision.World at the keyframe
+    last_move: dict = field(default_factory=dict)     # arm -> step of its latest move
+    standing: dict = field(default_factory=dict)      # arm -> contacts it keeps while it stands at its keyframe
     approach_openings: dict = field(default_factory=dict)  # (step, arm, "pre" | "post") -> finger travel [m]
     grasps: list = field(default_factory=list)   # (step, arm, obj, finger travel [m]): fingers closed on obj
     step_opening: dict = field(default_factory=dict)  # arm -> finger travel at the current keyframe
@@ -381,9 +383,10 @@ the approach axis (TCP -z), for an empty hand."""
 LIFT_DISTANCE_M = 0.10
 """Distance of the pre- and post-contact configurations straight above the contact [m] for a hand
 holding an object (clears a load's covering spheres of a 60 mm vise jaw or a rack)."""
-STRAIGHTNESS_TOL_M = 0.005
+STRAIGHTNESS_TOL = 0.08
 """Largest distance of the TCP at the joint-space midpoint of an approach or retreat from the
-straight line's midpoint [m]: the joint-space line then moves the hand nearly straight."""
+straight line's midpoint, over the motion's length [-] (4 mm for 5 cm, 8 mm for a 10 cm lift):
+the joint-space line then moves the hand nearly straight."""
 APPROACH_OPENING_MARGIN_M = 0.01
 """Finger travel beyond the grasp's on the approach to a grasp [m]: open just enough."""
 APPROACH_WEIGHT = 0.1
@@ -391,16 +394,20 @@ APPROACH_WEIGHT = 0.1
 
 
 def _world(nlp: KeyframeNlp, opening: dict | None = None, touch=frozenset()) -> collision.World:
-    """The collision world of the NLP's current state (object poses, held objects)."""
+    """The collision world of the NLP's current state (object poses, held objects); its contacts
+    are ``touch`` and those of every arm still standing at its last contact."""
     poses = {obj: T for obj, T in nlp.poses.items() if obj not in nlp.attached}
+    standing = frozenset().union(*nlp.standing.values())
     return collision.World(dict(nlp.current_q), dict(opening or nlp.opening), poses, dict(nlp.attached),
-                           frozenset(touch))
+                           frozenset(touch) | standing)
 
 
 def _enter_move(nlp: KeyframeNlp, step: int, arm: str, q_vars: dict) -> None:
     """A move of ``arm``: record the world it moves through, then put the arm where the move
     ends (its next keyframe), where it stands for the steps until that keyframe."""
+    nlp.standing.pop(arm, None)   # its contacts end here: the retreat is checked with them (lgp.nlp.paths)
     nlp.move_worlds[step] = _world(nlp, {**nlp.opening, arm: nlp.moving_opening[arm]})
+    nlp.last_move[arm] = step
     later = sorted(s for (s, a) in q_vars if a == arm and s > step)
     if later:
         nlp.current_q[arm] = q_vars[(later[0], arm)]
@@ -436,13 +443,18 @@ def _add_arm_keyframe(nlp: KeyframeNlp, ctx: StepContext, arm: str, before, move
                               {**contact.held, **released}, touch)
     nlp.contact_worlds[(ctx.step, arm)] = contact
     _add_collisions(nlp, ctx.step, ctx.action, contact, arm, "")
-    for kind, opening in (("arriving", pre_opening), ("leaving", post_opening)):
+    # the approach happens during the arm's move: in the world of that move (other arms where they
+    # stood then), the hand arriving with its approach opening
+    approach_world = nlp.move_worlds.get(nlp.last_move.get(arm), before)
+    approach_world = collision.World(approach_world.q, approach_world.opening_m, approach_world.poses,
+                                     approach_world.held, approach_world.touch)
+    for kind, world, opening in (("arriving", approach_world, pre_opening), ("leaving", contact, post_opening)):
         if abs(opening - contact_opening) > 1e-9 and (kind == "arriving" or moves_later):
             # the hand reaches the contact with its approach opening and opens there to leave
-            _add_collisions(nlp, ctx.step, ctx.action, _replace_world(contact, arm, q, opening, touch), arm,
+            _add_collisions(nlp, ctx.step, ctx.action, _replace_world(world, arm, q, opening, touch), arm,
                             f"{kind} ")
     T_contact = f.tcp(q)
-    configs = [("pre", before, pre_opening, holds_before)]
+    configs = [("pre", approach_world, pre_opening, holds_before)]
     if moves_later:
         configs.append(("post", contact, post_opening, holds_after))
     for kind, world, opening, holding in configs:
@@ -454,7 +466,8 @@ def _add_arm_keyframe(nlp: KeyframeNlp, ctx: StepContext, arm: str, before, move
         T_k = _offset_target(T_contact, holding)
         ctx.pose_equal(f"{kind}-contact pose of {arm}", f.tcp(q_k), T_k)
         midpoint = f.tcp((q_k + q) / 2)[:3, 3] - (T_k[:3, 3] + T_contact[:3, 3]) / 2
-        nlp.add(ctx.step, ctx.action, f"{kind}-contact motion of {arm} straight", STRAIGHTNESS_TOL_M ** 2
+        tol_m = STRAIGHTNESS_TOL * (LIFT_DISTANCE_M if holding else APPROACH_DISTANCE_M)
+        nlp.add(ctx.step, ctx.action, f"{kind}-contact motion of {arm} straight", tol_m ** 2
                 - ca.sumsqr(midpoint), 0.0, ca.inf, lazy=True)   # lazy: seeds solve the poses first
         held = {o for o, (a, _) in world.held.items() if a == arm}
         k_touch = frozenset((a, b) for a, b in touch if a in held)
@@ -462,6 +475,7 @@ def _add_arm_keyframe(nlp: KeyframeNlp, ctx: StepContext, arm: str, before, move
         _add_collisions(nlp, ctx.step, ctx.action, k_world, arm, f"{kind}-contact ")
     nlp.opening[arm] = contact_opening
     nlp.moving_opening[arm] = post_opening
+    nlp.standing[arm] = frozenset(nlp.step_touch)
 
 
 def _replace_world(world: collision.World, arm: str, q, opening: float, touch) -> collision.World:

@@ -160,7 +160,7 @@ def _with_touch(world: collision.World, touch, arm: str | None = None, opening_m
     opening = dict(world.opening_m)
     if opening_m is not None:
         opening[arm] = opening_m
-    return collision.World(world.q, opening, world.poses, world.held, frozenset(touch))
+    return collision.World(world.q, opening, world.poses, world.held, world.touch | frozenset(touch))
 
 
 def _solve_segment(nlp, step, label, arm, ends, world, touches, waypoints, seed, max_step_m, openings):
