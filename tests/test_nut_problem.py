@@ -82,9 +82,9 @@ def moment_capacity(p: nut.NutParams, mass_kg, x_m, mu=None):
 def test_weight_fixture_threshold_against_design_estimate():
     """DESIGN estimates the beam's capacity as μ g (m_beam + m_w) L/2, i.e. ≈ 1.45 kg at 3 N·m.
     That holds for a weight over the bolt; ours must sit at least ``bolt_clearance_m`` off it,
-    which unloads the far end, so the exact friction-cone threshold is higher (1.99 kg at the 48 mm
-    the hand on the nut needs), still below the 2 kg block: the same weights (2, 3, 4.5 kg) pass. The pre-check's margin is
-    checked against the closed form 1 - t_z / capacity at three positions (to 1e-6)."""
+    which unloads the far end, so the exact friction-cone threshold is higher (1.94 kg at the 42 mm
+    the hand on the nut needs), still below the 2 kg block: the same weights (2, 3, 4.5 kg) pass.
+    The pre-check's margin is checked against the closed form 1 - t_z / capacity at three positions (to 1e-6)."""
     problem, p = _problem(1, 3.0), nut.NutParams()
     margins, feasible = [], []
     lo, hi = nut.weight_position_bounds(p)
