@@ -5,9 +5,11 @@ For each skeleton, shortest first: the force pre-check (chains only) picks the f
 keyframe NLP then finds configurations and geometric choices and refines the force choices; a
 solved skeleton is scored by the Monte-Carlo cost of its forceful actions. Mode ``first`` stops
 at the first solved skeleton; mode ``best`` keeps the lowest total cost (ties: fewer steps) up
-to ``max_length``. The chosen plan then gets its paths (``lgp.nlp.paths``), the independent
-verification (``lgp.verify``) and, if asked, the dynamic replay (``lgp.replay``). Every
-skeleton tried leaves a ``SkeletonRecord`` saying what happened and why.
+to ``max_length``. A solved skeleton that would be chosen first gets its paths
+(``lgp.nlp.paths``) and the independent verification (``lgp.verify``, the dense mesh walk
+included); one that fails it is recorded ``verification_failed`` and the search goes on. The
+chosen plan then gets, if asked, the dynamic replay (``lgp.replay``). Every skeleton tried
+leaves a ``SkeletonRecord`` saying what happened and why.
 """
 
 from __future__ import annotations
@@ -104,7 +106,8 @@ class SkeletonRecord:
     ``outcome`` is one of: pruned (force pre-check), nlp_infeasible (labelled violations),
     solved, robust_infeasible (solved, but Pr[success] = 0 in robust mode: never chosen),
     not_modelled (the domain lacks keyframe constraints for an action), nlp_error (CasADi or
-    IPOPT raised), skipped (time budget or per-strategy NLP limit).
+    IPOPT raised), verification_failed (solved, but its paths or the dense mesh walk found a
+    collision or a loose grasp: never chosen), skipped (time budget or per-strategy NLP limit).
     """
 
     strategy: str
@@ -131,9 +134,8 @@ class PlanResult:
     robustness, paths, verify, replay; total is all of solve()."""
     reason: str = ""
     verification: Verification | None = None
-    """Independent re-check of the chosen plan (Pinocchio FK, joint limits, numpy margins,
-    coal mesh clearances at keyframes and path waypoints); a plan that fails it is still
-    returned, flagged here."""
+    """Independent re-check of the chosen plan (Pinocchio FK, joint limits, numpy margins, the
+    dense coal walk of every keyframe and move); a plan that fails it is never chosen."""
     paths: tuple[PathSegment, ...] = ()
     """Joint-space paths of the chosen plan's moves (empty with ``PlannerConfig.paths=False``)."""
     replay: Replay | None = None
@@ -214,29 +216,32 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
                                           f"kinematically feasible, but no Monte-Carlo sample of {never} held",
                                           cost, probability, time.perf_counter() - t_sk))
             continue
+        key = (cost, len(skeleton))
+        if best is not None and key >= (best[2], len(best[1])):
+            records.append(SkeletonRecord(strategy, skeleton.names, "solved",
+                                          f"cost {cost:.3f}, Pr {probability:.2f} (not better than the best)", cost,
+                                          probability, time.perf_counter() - t_sk))
+            continue
+        paths, verification = _check(problem, nlp, solution, step_values, config, times)
+        if not verification.passed:   # a plan that collides or misses a contact is not the answer
+            solved_signatures.discard(signature)
+            nlp_failures[signature] = nlp_failures.get(signature, 0) + 1
+            records.append(SkeletonRecord(strategy, skeleton.names, "verification_failed",
+                                          "; ".join(verification.failures[:2]), cost, probability,
+                                          time.perf_counter() - t_sk))
+            log.info("plan %s failed verification: %s", strategy, "; ".join(verification.failures[:3]))
+            continue
         records.append(SkeletonRecord(strategy, skeleton.names, "solved",
                                       f"cost {cost:.3f}, Pr {probability:.2f}", cost, probability,
                                       time.perf_counter() - t_sk))
-        key = (cost, len(skeleton))
-        if best is None or key < (best[2], len(best[1])):
-            best = (strategy, skeleton, cost, probability, steps, nlp, solution, step_values)
+        best = (strategy, skeleton, cost, probability, steps, nlp, solution, step_values, paths, verification)
     if best is None:
         _close_times(times, t_start)
-        reason = f"no skeleton up to {config.max_length} steps is feasible"
+        failed = sum(r.outcome == "verification_failed" for r in records)
+        reason = f"no skeleton up to {config.max_length} steps is feasible" + (
+            f" ({failed} solved but failed the verification)" if failed else "")
         return PlanResult(False, "", (), math.inf, 0.0, tuple(records), times, reason)
-    strategy, skeleton, cost, probability, steps, nlp, solution, step_values = best
-    paths: tuple[PathSegment, ...] = ()
-    if config.paths:
-        t_paths = time.perf_counter()
-        paths = plan_paths(nlp, solution, config.path_waypoints, config.seed, config.max_step_m)
-        times["paths"] = time.perf_counter() - t_paths
-    t_verify = time.perf_counter()
-    try:
-        verification = verify(problem, nlp, solution, step_values, paths=paths, clearance_m=config.clearance_m,
-                              max_step_m=config.max_step_m)
-    except (LgpError, ValueError, RuntimeError) as err:   # reported on the plan, never raised
-        verification = Verification(False, (f"verification could not run: {err}",), {}, float("nan"))
-    times["verify"] = time.perf_counter() - t_verify
+    strategy, skeleton, cost, probability, steps, nlp, solution, step_values, paths, verification = best
     replayed = None
     if config.replay:
         t_replay = time.perf_counter()
@@ -246,12 +251,27 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
             replayed = Replay(False, (), f"replay could not run: {err}")
         times["replay"] = time.perf_counter() - t_replay
     _close_times(times, t_start)
-    if not verification.passed:
-        log.warning("plan %s failed verification: %s", strategy, "; ".join(verification.failures))
     if replayed is not None and not replayed.passed:
         log.warning("plan %s failed its replay: %s", strategy, replayed.first_violation)
     return PlanResult(True, strategy, steps, cost, probability, tuple(records), times,
                       verification=verification, paths=paths, replay=replayed)
+
+
+def _check(problem, nlp, solution, step_values, config: PlannerConfig, times: dict):
+    """(paths, verification) of a solved skeleton; the seconds go to times["paths"], ["verify"]."""
+    paths: tuple[PathSegment, ...] = ()
+    if config.paths:
+        t_paths = time.perf_counter()
+        paths = plan_paths(nlp, solution, config.path_waypoints, config.seed, config.max_step_m)
+        times["paths"] = times.get("paths", 0.0) + time.perf_counter() - t_paths
+    t_verify = time.perf_counter()
+    try:
+        verification = verify(problem, nlp, solution, step_values, paths=paths, clearance_m=config.clearance_m,
+                              max_step_m=config.max_step_m)
+    except (LgpError, ValueError, RuntimeError) as err:   # reported on the plan, never raised
+        verification = Verification(False, (f"verification could not run: {err}",), {}, float("nan"))
+    times["verify"] = times.get("verify", 0.0) + time.perf_counter() - t_verify
+    return paths, verification
 
 
 def _close_times(times: dict, t_start: float) -> None:

@@ -94,3 +94,25 @@ def test_every_scenario_plan_walks_clean(scenario):
     assert result.verification.passed, result.verification.failures[:3]
     assert motion.penetrations == () and motion.samples > 100
     assert all(abs(gap) <= GRASP_GAP_TOL_M for _, gap in motion.grasp_gaps_m)
+
+
+def test_a_plan_that_fails_verification_is_not_the_answer(monkeypatch):
+    """The first solved skeleton fails a (planted) verification: the planner records it and
+    returns the next skeleton that passes."""
+    import lgp.planner as planner
+
+    real, calls = planner.verify, []
+
+    def first_fails(*args, **kwargs):
+        result = real(*args, **kwargs)
+        calls.append(result)
+        if len(calls) == 1:
+            return dataclasses.replace(result, passed=False, failures=("planted: arm0 penetrates table by 9 mm",))
+        return result
+
+    monkeypatch.setattr(planner, "verify", first_fails)
+    result = solve(bottle.problem(bottle_on="mat", arms=1), PlannerConfig())
+    failed = [r for r in result.records if r.outcome == "verification_failed"]
+    assert len(failed) == 1 and "planted" in failed[0].reason
+    assert result.found and result.verification.passed and len(calls) >= 2
+    assert result.records.index(failed[0]) < max(i for i, r in enumerate(result.records) if r.outcome == "solved")
