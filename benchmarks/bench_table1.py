@@ -5,9 +5,11 @@ IPOPT, Monte-Carlo scoring and verification ("keyframes", with ``paths=False``),
 plus the path NLPs of the chosen plan's moves ("+ paths", the default). Loading the robot
 models (URDF, sphere fitting) happens once when the problem is built: its own column.
 
-Run: python benchmarks/bench_table1.py   (prints one row per scenario)
+Run: python benchmarks/bench_table1.py [--repeats 5]   (prints one row per scenario, with the
+phases of the last full solve: NLP, paths, verification (the dense mesh walk))
 """
 
+import argparse
 import statistics
 import time
 
@@ -29,18 +31,21 @@ def _median_solve_s(problem, config: PlannerConfig, repeats: int):
 
 def main(repeats: int = 5) -> None:
     print(f"{'scenario':34s} {'strategy':10s} {'steps':>5s} {'keyframes [s]':>13s} {'+ paths [s]':>11s} "
-          f"{'paper [s]':>9s} {'model load [s]':>14s}")
+          f"{'paper [s]':>9s} {'model load [s]':>14s}  phases of the full solve [s]")
     for scenario in (s for s in load_scenarios() if s.domain == "bottle"):
         t0 = time.perf_counter()
         problem = build_problem(scenario)
         load_s = time.perf_counter() - t0
         keyframes_s, result = _median_solve_s(problem, PlannerConfig(forbid=scenario.forbid, paths=False),
                                               repeats)
-        with_paths_s, _ = _median_solve_s(problem, PlannerConfig(forbid=scenario.forbid), repeats)
+        with_paths_s, full = _median_solve_s(problem, PlannerConfig(forbid=scenario.forbid), repeats)
+        phases = " ".join(f"{k} {full.times_s.get(k, 0.0):.2f}" for k in ("nlp", "paths", "verify"))
         key = ("A2 " if scenario.name.startswith("A2") and result.strategy == "GT+SF(M)" else "") + result.strategy
         print(f"{scenario.name:34s} {result.strategy:10s} {len(result.steps):5d} {keyframes_s:13.3f} "
-              f"{with_paths_s:11.3f} {PAPER_S.get(key, float('nan')):9.0f} {load_s:14.3f}", flush=True)
+              f"{with_paths_s:11.3f} {PAPER_S.get(key, float('nan')):9.0f} {load_s:14.3f}  {phases}", flush=True)
 
 
 if __name__ == "__main__":
-    main()
+    parser = argparse.ArgumentParser(description="Table I timing")
+    parser.add_argument("--repeats", type=int, default=5)
+    main(parser.parse_args().repeats)

@@ -204,7 +204,7 @@ GRASP_RAISE_M = 0.008
 fingertips (9.45 mm past the TCP) then stay 5 mm above the beam's top."""
 
 
-def fixture_tcp_in_nut(p: NutParams) -> np.ndarray:
+def fixture_tcp_in_nut(p: NutParams, x_m=None):
     """T_nut_tcp of the fixture arm (RF): a top-down grasp across the beam, on its +x half.
 
     The hand grasps the beam's sides at mid-height, ``fixture_grasp_x_m`` along the beam from
@@ -218,10 +218,18 @@ def fixture_tcp_in_nut(p: NutParams) -> np.ndarray:
     horizontal grasp at the beam's end would carry t_z (1 + x_end / L) ≈ 2.2 t_z about the
     vertical through the 12 N·m joints 5 and 6, and at the beam's mid-height its hand would
     sink into the table. The spanner handle passes between the open fingers above the beam.
+
+    ``x_m`` (default ``fixture_grasp_x_m``, the pre-check's nominal) is the grasp's distance from
+    the bolt: the NLP chooses it (``FIXTURE_X_RANGE_M``), and the twist's chains then read the
+    fixture arm's actual tool frame.
     """
     z = -(p.beam_height_m / 2 + p.nut_height_m / 2)
-    return spatial.compose(spatial.translation(np.array([p.fixture_grasp_x_m, 0.0, z])),
-                           common.top_grasp(0.0, 0.0))
+    x = p.fixture_grasp_x_m if x_m is None else x_m
+    return spatial.compose(spatial.translation(common._vec(x, 0.0, z, x)), common.top_grasp(0.0, 0.0))
+
+
+FIXTURE_X_RANGE_M = (0.07, 0.2)
+"""Range of the fixture grasp's distance from the bolt [m]: clear of the nut hand, on the beam."""
 
 
 SPANNER_HEAD_M = 0.03
@@ -322,7 +330,8 @@ def fixture_chain(kind: str, fixture: str, p: NutParams, effort: np.ndarray | No
     reaction = lambda v: -base(v)  # noqa: E731
     if fixture.startswith("weight"):
         return Chain(f"fixture {fixture}", reaction, (_beam_patch_joint(p),))
-    tcp = constant_pose(fixture_tcp_in_nut(p))
+    nominal, key = fixture_tcp_in_nut(p), f"T_task_tcp:{fixture}"
+    tcp = lambda v: v[key] if key in v else nominal  # noqa: E731  (the pre-check has no kinematics)
     joints = (common.grasp_joint(f"grasp {fixture} on beam", tcp, "finger_mu", "pad_radius", "grip"),
               wrist_joint(fixture, tcp), _robot_joint(fixture, effort))
     return Chain(f"fixture {fixture}", reaction, joints)
@@ -604,7 +613,12 @@ class _Semantics:
                                                              self._mass(weight)),),
                                    physical=physical, kinds=PERTURBATION_KINDS, arms=(arm,),
                                    keyframe=keyframe)
-        if act.name in ("pick", "robot_fixture"):
+        if act.name == "robot_fixture":
+            lo, hi = FIXTURE_X_RANGE_M
+            where = ContinuousParam("fixture_x", lo, hi, p.fixture_grasp_x_m, "m", affects_force=False)
+            return ActionSemantics(params=(where,), physical=physical_values(p), arms=(act.args[0],),
+                                   keyframe=keyframe)
+        if act.name == "pick":
             # the spanner is grasped at its handle only (closing across it): no yaw choice
             return ActionSemantics(physical=physical_values(p), arms=(act.args[0],), keyframe=keyframe)
         if act.name in ("place", "weight_fixture"):
@@ -689,9 +703,8 @@ def _keyframe(act: GroundAction, p: NutParams, scene: dict):
             ctx.detach(obj)
         return build
     if act.name == "robot_fixture":
-        T_target = spatial.compose(T_world_nut, fixture_tcp_in_nut(p))
-
         def build(ctx):
+            T_target = spatial.compose(T_world_nut, fixture_tcp_in_nut(p, ctx.param("fixture_x")))
             ctx.gripper_at("grasp beam handle", arm, T_target, either_closing_sign=True)
             ctx.grasp(arm, "beam", p.beam_width_m / 2)
         return build
