@@ -362,10 +362,10 @@ def nut_sweep(masses_kg: Sequence[float] = MASSES_KG, positions: int = WEIGHT_PO
 
     sizes = sizes or PerturbationSizes()
     p = nut.NutParams()
-    lo, hi = nut.weight_position_bounds(p)
     fixture = nut.fixture_chain("finger_twist_nut", "weight", p, None)
     rows = []
     for m in masses_kg:
+        lo, hi = nut.weight_position_bounds(p, float(m))
         pick = nut.weight_pick_chain("arm0", "weight", p, PANDA_EFFORT_NM, float(m))
         est = _cost([pick], {**nut.physical_values(p, float(m)), "grasp_yaw": 0.0}, nut.PERTURBATION_KINDS,
                     sizes)

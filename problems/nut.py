@@ -65,6 +65,8 @@ class NutParams:
     weight_density_kgm3: float = 7850.0  # steel: chosen; block height = m / (ρ · footprint²)
     bolt_clearance_m: float = 0.042  # closest weight edge to the bolt axis: chosen, clears the hand on the nut
     # (its collision spheres reach 35 mm from the axis, plus the 5 mm clearance)
+    tall_block_clearance_m: float = 0.085  # the same for a block that reaches the wrist (see TALL_BLOCK_M):
+    # the wrist's collision spheres reach 73 mm from the axis
     fixture_grasp_x_m: float = 0.09  # RF grasp along the beam from the bolt: chosen, between the bolt and the
     # spanner's grasp (the wrist carries t_z (1 - x/L) = 9.6 N·m at 15 N·m), 0.16 m from the spanner hand,
     # whose forearm then stays clear of the fixture arm's
@@ -118,11 +120,19 @@ def _validate(p: NutParams) -> None:
                            f"(the fingers on the beam), got {p.fixture_grasp_x_m}")
 
 
-def weight_position_bounds(p: NutParams) -> tuple[float, float]:
-    """Bounds [m] of the weight's centre along the beam's x (beam centre = 0): the -x half,
-    the block fully on the beam and its edge at least ``bolt_clearance_m`` from the bolt."""
+TALL_BLOCK_M = 0.08
+"""A block taller than this [m] reaches the wrist (link 7, 44 mm from the axis, 100 mm above the
+TCP of a hand on the nut): it keeps ``tall_block_clearance_m`` from the bolt."""
+
+
+def weight_position_bounds(p: NutParams, mass_kg: float = 0.0) -> tuple[float, float]:
+    """Bounds [m] of the centre of a ``mass_kg`` block along the beam's x (beam centre = 0): the
+    -x half, the block fully on the beam and its edge at least ``bolt_clearance_m`` from the bolt
+    (``tall_block_clearance_m`` for a block taller than ``TALL_BLOCK_M``)."""
     half = p.weight_footprint_m / 2
-    return (-(p.beam_length_m / 2 - half), -(p.bolt_clearance_m + half))
+    tall = mass_kg > 0 and weight_height_m(p, mass_kg) > TALL_BLOCK_M
+    clearance = max(p.bolt_clearance_m, p.tall_block_clearance_m) if tall else p.bolt_clearance_m
+    return (-(p.beam_length_m / 2 - half), -(clearance + half))
 
 
 def weight_height_m(p: NutParams, mass_kg: float) -> float:
@@ -353,7 +363,7 @@ def weight_pick_chain(arm: str, weight: str, p: NutParams, effort: np.ndarray, m
 
 def physical_values(p: NutParams, weight_mass_kg: float = 0.0) -> dict[str, object]:
     """Nominal values the chains read, keyed as the chains expect."""
-    lo, hi = weight_position_bounds(p)
+    lo, hi = weight_position_bounds(p, weight_mass_kg)
     return {
         "t_z": p.nut_torque_nm, "spanner_length": p.spanner_length_m, "spanner_mass": p.spanner_mass_kg,
         "finger_mu": p.finger_mu, "pad_radius": p.finger_pad_radius_m, "grip": p.grip_force_n,
@@ -514,7 +524,8 @@ def _scene(cell, p: NutParams, beam_xy_m, spanner_xy_m, weights_xy_m) -> dict:
     n = len(p.weights_kg)
     if weights_xy_m is None:
         pitch = p.weight_footprint_m + 0.06   # 60 mm between blocks: a hand fits beside a tall one
-        weights_xy = [center + np.array([-0.15, -0.5 * pitch * (n - 1) + pitch * k]) for k in range(n)]
+        # the column is shifted towards arm0, which reaches its far end (the tallest block) from above
+        weights_xy = [center + np.array([-0.15, -0.06 - 0.5 * pitch * (n - 1) + pitch * k]) for k in range(n)]
     else:
         if not isinstance(weights_xy_m, tuple | list) or len(weights_xy_m) != n:
             raise ProblemError(f"weights_xy_m must give one (x, y) per weight ({n}), got {weights_xy_m!r}")
@@ -601,7 +612,7 @@ class _Semantics:
             across = ContinuousParam("grasp_yaw", -np.pi / 4, np.pi / 4, 0.0, "rad", affects_force=False)
             params = (across,) if act.name == "finger_twist_nut" else ()
             if is_weight:
-                lo, hi = weight_position_bounds(p)
+                lo, hi = weight_position_bounds(p, self._mass(fixture))
                 params += (ContinuousParam("weight_position_m", lo, hi, 0.5 * (lo + hi), "m"),)
             return ActionSemantics(params=params, chains=chains, physical=physical,
                                    kinds=PERTURBATION_KINDS, arms=(arm,), keyframe=keyframe)
@@ -686,7 +697,7 @@ def _keyframe(act: GroundAction, p: NutParams, scene: dict):
             ctx.detach(obj)
         return build
     if act.name == "weight_fixture":
-        lo, hi = weight_position_bounds(p)
+        lo, hi = weight_position_bounds(p, float(p.weights_kg[int(obj.removeprefix("weight"))]))
         height = float(scene["sizes"][obj][2])
 
         def build(ctx):

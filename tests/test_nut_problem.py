@@ -87,8 +87,8 @@ def test_weight_fixture_threshold_against_design_estimate():
     The pre-check's margin is checked against the closed form 1 - t_z / capacity at three positions (to 1e-6)."""
     problem, p = _problem(1, 3.0), nut.NutParams()
     margins, feasible = [], []
-    lo, hi = nut.weight_position_bounds(p)
     for k, m in enumerate(p.weights_kg):
+        lo, hi = nut.weight_position_bounds(p, m)   # tall blocks keep clear of the wrist
         check, sem = _check(problem, f"finger_twist_nut(arm0, nut, {nut.weight_name(k)})")
         for x in (lo, 0.5 * (lo + hi), hi):
             fixture = sem.chains[1]
@@ -100,7 +100,7 @@ def test_weight_fixture_threshold_against_design_estimate():
         feasible.append(check.feasible)
     design = 3.0 / (p.beam_mu * G * p.beam_length_m / 2) - p.beam_mass_kg
     masses = np.linspace(0.0, 5.0, 50001)
-    exact = masses[np.argmax(moment_capacity(p, masses, hi) >= 3.0)]
+    exact = masses[np.argmax(moment_capacity(p, masses, nut.weight_position_bounds(p)[1]) >= 3.0)]
     assert 1.4 < design < 1.5
     assert design < exact < 2.0
     assert feasible == [m >= exact for m in p.weights_kg] == [m >= design for m in p.weights_kg]

@@ -129,6 +129,7 @@ def nut_expected(strategy: str, p: nut.NutParams) -> bool | None:
     if twist == "FN":
         capacities = []
         for m in liftable:   # best position: closest to the bolt (x = hi), see test_nut_problem
+            hi = nut.weight_position_bounds(p, m)[1]
             r_plus = G * (p.beam_mass_kg / 2 + m * (L / 2 + hi) / L)
             r_minus = G * (p.beam_mass_kg + m) - r_plus
             capacities.append(p.beam_mu * (L * min(r_plus, r_minus) + W / 2 * abs(r_plus - r_minus)))
@@ -138,6 +139,7 @@ def nut_expected(strategy: str, p: nut.NutParams) -> bool | None:
     F = t_z / p.spanner_length_m
     verdicts = set()
     for m in liftable:
+        lo, hi = nut.weight_position_bounds(p, m)
         for x in (lo, hi):
             r_plus = G * (p.beam_mass_kg / 2 + m * (L / 2 + x) / L)  # end reaction, both +x corners
             r_minus = G * (p.beam_mass_kg + m) - r_plus
