@@ -47,7 +47,7 @@ class PlannerConfig:
     seed: int = 0                     # seeds NLP multi-starts and Monte-Carlo samples (overrides perturbations.seed)
     nlp_starts: int = 3               # IPOPT starts per skeleton, >= 1
     nlp_tries_per_strategy: int = 2   # skeletons of one strategy sent to the NLP before giving up, >= 1
-    nlp_time_s: float = 10.0          # no new IPOPT start or lazy round of one skeleton after this [s], > 0
+    nlp_time_per_step_s: float = 3.0  # no new IPOPT start or lazy round of a skeleton after this x its steps [s]
     paths: bool = True                # plan collision-free joint paths for the chosen plan's moves
     path_waypoints: int = 6           # configurations per path, ends included, >= 2
     clearance_m: float = 0.005        # gap every undeclared pair of bodies keeps in the NLPs [m], >= 0
@@ -65,8 +65,9 @@ class PlannerConfig:
             raise ConfigError(f"max_length must be an integer in [1, 20], got {self.max_length!r}")
         if not (self.time_budget_s > 0):
             raise ConfigError(f"time_budget_s must be > 0 s, got {self.time_budget_s!r}")
-        if isinstance(self.nlp_time_s, bool) or not (isinstance(self.nlp_time_s, int | float) and self.nlp_time_s > 0):
-            raise ConfigError(f"nlp_time_s must be a number > 0 s, got {self.nlp_time_s!r}")
+        if isinstance(self.nlp_time_per_step_s, bool) or not (isinstance(self.nlp_time_per_step_s, int | float)
+                                                              and self.nlp_time_per_step_s > 0):
+            raise ConfigError(f"nlp_time_per_step_s must be a number > 0 s, got {self.nlp_time_per_step_s!r}")
         if not (isinstance(self.nlp_starts, int) and self.nlp_starts >= 1):
             raise ConfigError(f"nlp_starts must be an integer >= 1, got {self.nlp_starts!r}")
         if isinstance(self.clearance_m, bool) or not (isinstance(self.clearance_m, int | float)
@@ -194,7 +195,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
             nlp = keyframes.build(problem, skeleton, functions, choices, sigmas, clearance_m=config.clearance_m)
             solution = keyframes.solve(nlp, starts=config.nlp_starts, seed=config.seed,
                                        deadline=min(t_start + config.time_budget_s,
-                                                    time.perf_counter() + config.nlp_time_s))
+                                                    time.perf_counter() + config.nlp_time_per_step_s * len(skeleton)))
         except ModelError as err:
             records.append(SkeletonRecord(strategy, skeleton.names, "not_modelled", str(err)))
             continue

@@ -38,7 +38,7 @@ def test_bottle_scenario_strategy_and_steps(scenario):
 @pytest.mark.slow
 def test_infeasible_twist_reports_every_strategy():
     problem = bottle.problem(t_z_nm=50.0, arms=1)
-    result = solve(problem, PlannerConfig(time_budget_s=60))
+    result = solve(problem, PlannerConfig(time_budget_s=180))   # proving GT+VF infeasible takes ~2 x 27 s
     assert not result.found and math.isinf(result.cost)
     strategies = {r.strategy for r in result.records}
     assert {"GT+SF(T)", "FT+SF(T)", "PT+SF(T)", "GT+SF(M)", "GT+VF"} <= strategies
