@@ -243,7 +243,10 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
     if best is None:
         _close_times(times, t_start)
         failed = sum(r.outcome == "verification_failed" for r in records)
-        reason = f"no skeleton up to {config.max_length} steps is feasible" + (
+        out_of_time = any(r.outcome == "skipped" and "time budget" in r.reason for r in records)
+        tried = sum(r.outcome != "skipped" for r in records)
+        reason = (f"time budget of {config.time_budget_s:g} s exhausted after {tried} skeletons, none feasible"
+                  if out_of_time else f"no skeleton up to {config.max_length} steps is feasible") + (
             f" ({failed} solved but failed the verification)" if failed else "")
         return PlanResult(False, "", (), math.inf, 0.0, tuple(records), times, reason)
     strategy, skeleton, cost, probability, steps, nlp, solution, step_values, paths, verification = best
