@@ -78,7 +78,9 @@ def test_finger_twist_keyframe_has_the_tcp_on_the_nut(name):
     # the chain's grasp frame at the chosen yaw is the actual TCP
     T_expected = spatial.compose(T_nut, nut.tcp_in_nut("finger_twist_nut", problem.semantics.params)(
         {"grasp_yaw": step.params["grasp_yaw"]}))
-    np.testing.assert_allclose(T, T_expected, atol=1e-5)
+    np.testing.assert_allclose(T[:3, [2, 3]], T_expected[:3, [2, 3]], atol=1e-5)
+    # the hex nut is symmetric: the closing axis may point either way along the chain's
+    assert abs(T[:3, 1] @ T_expected[:3, 1]) == pytest.approx(1.0, abs=1e-5)
     assert all(m >= -1e-6 for m in step.margins.values()), step.margins
 
 
@@ -115,7 +117,9 @@ def test_spanner_head_on_the_nut_and_fixture_on_the_beam():
     np.testing.assert_allclose(T_head, problem.objects["nut"], atol=1e-5)
     fixture = next(s for s in result.steps if s.action.startswith(f"robot_fixture({fixture_arm}"))
     T_fix = _tcp(problem, fixture_arm, fixture.configurations[fixture_arm])
-    T_target = problem.objects["nut"] @ nut.fixture_tcp_in_nut(params)
+    T_target = problem.objects["nut"] @ nut.fixture_tcp_in_nut(params, fixture.params["fixture_x"])
+    lo, hi = nut.FIXTURE_X_RANGE_M
+    assert lo - 1e-9 <= fixture.params["fixture_x"] <= hi + 1e-9
     np.testing.assert_allclose(T_fix[:3, 3], T_target[:3, 3], atol=1e-5)
     assert abs(T_fix[:3, 1] @ T_target[:3, 1]) == pytest.approx(1.0, abs=1e-5)   # closing across the beam
     assert T_fix[:3, 2] @ T_target[:3, 2] == pytest.approx(1.0, abs=1e-5)        # top-down
