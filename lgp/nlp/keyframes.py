@@ -374,7 +374,29 @@ def build(problem: Problem, skeleton: Skeleton, functions: dict, force_choices: 
             moves_later = any(s > step and a == arm for s, a in moves.items())
             _add_arm_keyframe(nlp, ctx, arm, before, moves_later)
         nlp.step_object_poses[step] = {obj: nlp.object_pose(obj) for obj in nlp.poses}
+    _settle_touches(nlp, moves)
     return nlp
+
+
+def _standing_touches(nlp: KeyframeNlp, moves: dict, arm: str, step: int) -> frozenset:
+    """The contacts ``arm`` keeps during ``step``: those of the keyframe it stands at then (its
+    last one, or the next one if it has moved since)."""
+    keyframes = sorted(s for s, a, _ in nlp.keyframes if a == arm)
+    last_key = max((s for s in keyframes if s <= step), default=None)
+    last_move = max((s for s, a in moves.items() if a == arm and s <= step), default=None)
+    if last_move is not None and (last_key is None or last_move > last_key):
+        last_key = min((s for s in keyframes if s > last_move), default=None)
+    return nlp.step_touches.get(last_key, frozenset()) if last_key is not None else frozenset()
+
+
+def _settle_touches(nlp: KeyframeNlp, moves: dict) -> None:
+    """Give the recorded worlds (keyframes, moves) the contacts every other arm keeps at that
+    step, also those of a keyframe built after it (an arm that moved early stands there)."""
+    def settled(world, step, own):
+        extra = frozenset().union(*(_standing_touches(nlp, moves, a, step) for a in nlp.functions if a != own))
+        return collision.World(world.q, world.opening_m, world.poses, world.held, world.touch | extra)
+    nlp.contact_worlds = {(s, a): settled(w, s, a) for (s, a), w in nlp.contact_worlds.items()}
+    nlp.move_worlds = {s: settled(w, s, moves[s]) for s, w in nlp.move_worlds.items()}
 
 
 APPROACH_DISTANCE_M = 0.05
@@ -440,7 +462,7 @@ def _add_arm_keyframe(nlp: KeyframeNlp, ctx: StepContext, arm: str, before, move
     released = {obj: held for obj, held in before.held.items() if obj not in contact.held and held[0] == arm}
     contact = collision.World(contact.q, contact.opening_m, {o: T for o, T in contact.poses.items()
                                                               if o not in released},
-                              {**contact.held, **released}, touch)
+                              {**contact.held, **released}, contact.touch)
     nlp.contact_worlds[(ctx.step, arm)] = contact
     _add_collisions(nlp, ctx.step, ctx.action, contact, arm, "")
     # the approach happens during the arm's move: in the world of that move (other arms where they
