@@ -63,6 +63,10 @@ def _summary(result: PlanResult) -> str:
         lines.append(("verified" if v.passed else "VERIFICATION FAILED") + f" ({checked}; smallest mesh "
                      f"clearance {v.min_clearance_m * 1000:.1f} mm)")
         lines += [f"  {failure}" for failure in v.failures]
+    if result.trajectories:
+        lines.append(f"moves timed within the joint velocity, acceleration and (empty-arm) torque limits: "
+                     f"{result.motion_duration_s:.2f} s of motion in {len(result.trajectories)} moves"
+                     + "".join(f"\n  timing failed: {f}" for f in result.timing_failures))
     if result.replay is not None:
         lines.append(_replay_summary(result.replay))
     lines.append("times [s]: " + ", ".join(f"{k} {v:.3f}" for k, v in result.times_s.items()))

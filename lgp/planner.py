@@ -30,6 +30,7 @@ from lgp.precheck import GRID_POINTS, check_action
 from lgp.problem import Problem
 from lgp.replay import Replay, ReplayConfig, replay_plan
 from lgp.robustness import ParamKind, PerturbationSizes
+from lgp.timing import TimedTrajectory, time_path
 from lgp.verify import Verification, verify
 
 log = logging.getLogger(__name__)
@@ -144,6 +145,15 @@ class PlanResult:
     """Joint-space paths of the chosen plan's moves (empty with ``PlannerConfig.paths=False``)."""
     replay: Replay | None = None
     """Dynamic replay of the chosen plan (``PlannerConfig.replay``); a failed one is reported here."""
+    trajectories: tuple[TimedTrajectory | None, ...] = ()
+    """One time-optimal trajectory per path (``lgp.timing``: velocity, acceleration and torque
+    limits of the empty arm; carried masses are not yet modelled), None where timing failed."""
+    timing_failures: tuple[str, ...] = ()
+
+    @property
+    def motion_duration_s(self) -> float:
+        """Total duration of the timed moves [s] (forceful actions not included)."""
+        return float(sum(t.duration_s for t in self.trajectories if t is not None))
 
     def why_not(self, strategy: str) -> list[str]:
         """Why each skeleton of ``strategy`` was not chosen, in problem terms."""
@@ -250,6 +260,15 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
             f" ({failed} solved but failed the verification)" if failed else "")
         return PlanResult(False, "", (), math.inf, 0.0, tuple(records), times, reason)
     strategy, skeleton, cost, probability, steps, nlp, solution, step_values, paths, verification = best
+    t_timing = time.perf_counter()
+    trajectories, timing_failures = [], []
+    for segment in paths:
+        try:
+            trajectories.append(time_path(problem.arm(segment.arm), segment.waypoints))
+        except LgpError as err:   # reported on the plan, never raised
+            trajectories.append(None)
+            timing_failures.append(f"step {segment.step} path of {segment.arm}: {err}")
+    times["timing"] = time.perf_counter() - t_timing
     replayed = None
     if config.replay:
         t_replay = time.perf_counter()
@@ -262,7 +281,8 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
     if replayed is not None and not replayed.passed:
         log.warning("plan %s failed its replay: %s", strategy, replayed.first_violation)
     return PlanResult(True, strategy, steps, cost, probability, tuple(records), times,
-                      verification=verification, paths=paths, replay=replayed)
+                      verification=verification, paths=paths, replay=replayed, trajectories=tuple(trajectories),
+                      timing_failures=tuple(timing_failures))
 
 
 def _check(problem, nlp, solution, step_values, config: PlannerConfig, times: dict):

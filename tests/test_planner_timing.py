@@ -1,0 +1,43 @@
+"""Every move of a plan is a timed trajectory within the Panda's limits, checked independently
+(finite differences of the sampled joints, Pinocchio inverse dynamics), and the check catches a
+move played twice as fast."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from lgp.planner import PlannerConfig, solve
+from lgp.timing import limit_violations
+from problems import bottle
+
+
+@pytest.fixture(scope="module")
+def result():
+    return solve(bottle.problem(bottle_on="mat", arms=1), PlannerConfig())
+
+
+def test_every_move_is_timed_within_the_limits(result):
+    assert result.found and len(result.trajectories) == len(result.paths) > 0
+    assert result.timing_failures == ()
+    for segment, traj in zip(result.paths, result.trajectories, strict=True):
+        assert traj is not None and traj.duration_s > 0
+        assert limit_violations(_arm(segment.arm), traj) == [], segment.arm
+        # it starts and ends at the path's ends, at rest
+        np.testing.assert_allclose(traj.q[0], segment.waypoints[0], atol=1e-6)
+        np.testing.assert_allclose(traj.q[-1], segment.waypoints[-1], atol=1e-6)
+        assert np.abs(traj.qd[[0, -1]]).max() < 1e-6
+    assert result.motion_duration_s == pytest.approx(sum(t.duration_s for t in result.trajectories))
+    assert "timing" in result.times_s
+
+
+def test_a_move_played_twice_as_fast_is_caught(result):
+    traj = result.trajectories[0]
+    fast = dataclasses.replace(traj, t_s=traj.t_s / 2, qd=traj.qd * 2, qdd=traj.qdd * 4, duration_s=traj.duration_s / 2)
+    assert limit_violations(_arm(result.paths[0].arm), fast)
+
+
+def _arm(name):
+    from robots.cell import make_cell
+
+    return next(a for a in make_cell(1).arms if a.name == name)
