@@ -313,7 +313,7 @@ def _signature(skeleton: Skeleton, arm_names: frozenset) -> tuple:
     """What distinguishes plans in mode "best": the non-move actions with their object
     arguments, ignoring which arm does what (so the weight chosen counts, the arm does not)."""
     return tuple((a.name, tuple(x for x in a.args if x not in arm_names))
-                 for a in skeleton.actions if a.name not in ("move", "move_holding"))
+                 for a in skeleton.actions if a.name not in keyframes.MOVE_ACTIONS)
 
 
 def _force_choices(problem: Problem, skeleton: Skeleton, config: PlannerConfig):

@@ -123,6 +123,8 @@ class _ArmPlacer:
         self.signs = np.array([geometry.finger_sign(arm, link) for link in self.links])
         self.is_hand = np.array([s != 0.0 or link == arm.hand_frame for s, link in zip(self.signs, self.links,
                                                                                         strict=True)])
+        self.is_base = np.array([obj.parentJoint == 0 for obj in arm.geometry.geometryObjects])
+        """Geometry fixed to the world (the arm's base): it stands on the support."""
 
     def place(self, q, opening_m: float):
         """(world transforms of the geometry objects, T_world_tcp)."""
@@ -150,7 +152,7 @@ def _declared(a: _Body, b: _Body, touch, held_by) -> bool:
     return False
 
 
-def _measure(bodies, where, touch, held_by, clearance_m, request, out) -> float:
+def _measure(bodies, where, touch, held_by, clearance_m, request, out, support: str) -> float:
     """Measure every unculled pair of ``bodies`` [(body, T_world)]; returns the smallest
     undeclared distance [m]."""
     centers = np.array([T[:3, :3] @ b.center + T[:3, 3] for b, T in bodies])
@@ -161,10 +163,10 @@ def _measure(bodies, where, touch, held_by, clearance_m, request, out) -> float:
         (a, Ta), (b, Tb) = bodies[i], bodies[j]
         if a.owner == b.owner or (a.group == "static" and b.group == "static"):
             continue
-        if {a.group, b.group} <= {"arm", "hand"} and a.owner == b.owner:
+        if {a.group, b.group} <= {"arm", "hand", "base"} and a.owner == b.owner:
             continue
-        if a.name.endswith("link0") and b.group == "static" or b.name.endswith("link0") and a.group == "static":
-            continue   # an arm's base stands on the table
+        if (a.group, b.name) == ("base", support) or (b.group, a.name) == ("base", support):
+            continue   # an arm's base stands on the support
         resting = all(x.group in ("static", "object") and x.owner not in held_by for x in (a, b))
         result = coal.DistanceResult()
         d = float(coal.distance(a.shape, _transform(Ta), b.shape, _transform(Tb), request, result))
@@ -200,7 +202,7 @@ def check_plan(problem, nlp, solution, paths, clearance_m: float = 0.005, max_st
             q = q_moving if name == moving else np.asarray(world.q[name], dtype=float).ravel()
             Ts, tcp[name] = placer.place(q, float(world.opening_m[name]))
             for k, (link, shape) in enumerate(zip(placer.links, placer.shapes, strict=True)):
-                group = "hand" if placer.is_hand[k] else "arm"
+                group = "hand" if placer.is_hand[k] else "base" if placer.is_base[k] else "arm"
                 c, r = placer.bounds[k]
                 bodies.append((_Body(f"{name}:{link}", name, group, shape, None, r, c), Ts[k]))
         held_by = {}
@@ -213,7 +215,8 @@ def check_plan(problem, nlp, solution, paths, clearance_m: float = 0.005, max_st
             bodies += [(b, T_obj @ b.local_T) for b in parts]
         bodies += [(b, b.local_T) for b in static]
         samples += 1
-        smallest = min(smallest, _measure(bodies, where, world.touch, held_by, clearance_m, request, out))
+        smallest = min(smallest, _measure(bodies, where, world.touch, held_by, clearance_m, request, out,
+                                          problem.support))
         return bodies
 
     for (step, arm), world in sorted(nlp.contact_worlds.items()):
@@ -232,8 +235,7 @@ def check_plan(problem, nlp, solution, paths, clearance_m: float = 0.005, max_st
         for piece, touch, kind, opening in pieces:
             if len(piece) < 2:
                 continue
-            openings = {**seg.world.opening_m, **({seg.arm: opening} if opening is not None else {})}
-            world = type(seg.world)(seg.world.q, openings, seg.world.poses, seg.world.held, seg.world.touch | touch)
+            world = seg.world.at(seg.arm, opening_m=opening, add_touch=touch)
             for k, q in enumerate(dense_samples(piece, reach, max_step_m)):
                 scene(world, f"step {seg.step} {seg.arm} {kind} sample {k}", seg.arm, q)
     for p in out["penetrations"]:

@@ -36,7 +36,7 @@ def action(name: str, args: tuple[str, ...], pre=(), pre_not=(), add=(), delete=
 def top_grasp(height_m: float, yaw):
     """T_object_tcp of a top-down grasp at ``height_m`` on the object axis, rotated by yaw [rad]."""
     return spatial.compose(
-        spatial.pose_from_rotation_translation(spatial.rotation_z(yaw), _vec(0.0, 0.0, height_m, yaw)),
+        spatial.pose_from_rotation_translation(spatial.rotation_z(yaw), vec3(0.0, 0.0, height_m, yaw)),
         spatial.pose_from_rotation_translation(TOP_DOWN, np.zeros(3)))
 
 
@@ -44,10 +44,11 @@ def side_grasp(height_m: float, yaw):
     """T_object_tcp of a horizontal grasp at ``height_m`` on the axis, approaching along yaw."""
     return spatial.pose_from_rotation_translation(
         spatial.rotation_rpy(0.0 * yaw, np.pi / 2, yaw),  # Rz(yaw) · Ry(pi/2)
-        _vec(0.0, 0.0, height_m, yaw))
+        vec3(0.0, 0.0, height_m, yaw))
 
 
-def _vec(x, y, z, like):
+def vec3(x, y, z, like):
+    """The vector (x, y, z): CasADi if ``like`` is symbolic, else numpy."""
     if spatial.is_symbolic(like):
         import casadi as ca
 

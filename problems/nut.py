@@ -235,7 +235,7 @@ def fixture_tcp_in_nut(p: NutParams, x_m=None):
     """
     z = -(p.beam_height_m / 2 + p.nut_height_m / 2)
     x = p.fixture_grasp_x_m if x_m is None else x_m
-    return spatial.compose(spatial.translation(common._vec(x, 0.0, z, x)), common.top_grasp(0.0, 0.0))
+    return spatial.compose(spatial.translation(common.vec3(x, 0.0, z, x)), common.top_grasp(0.0, 0.0))
 
 
 FIXTURE_X_RANGE_M = (0.07, 0.2)

@@ -44,6 +44,14 @@ class World:
     held: dict = field(default_factory=dict)
     touch: frozenset = frozenset()
 
+    def at(self, arm: str | None = None, q=None, opening_m: float | None = None, touch=None, add_touch=()):
+        """This world with ``arm`` at ``q`` and finger travel ``opening_m`` (where given), its
+        contacts replaced by ``touch`` (if given) and extended by ``add_touch``."""
+        q_all = {**self.q, arm: q} if q is not None else self.q
+        opening = {**self.opening_m, arm: opening_m} if opening_m is not None else self.opening_m
+        contacts = (self.touch if touch is None else frozenset(touch)) | frozenset(add_touch)
+        return World(q_all, opening, self.poses, self.held, contacts)
+
     def pose(self, functions: dict, obj: str):
         """T_world_obj of ``obj``, held ones at their hand's TCP."""
         if obj in self.held:

@@ -160,10 +160,6 @@ class StepContext:
         """Finger travel of ``arm`` at this keyframe [m] (e.g. closed fingertips for a push)."""
         self._nlp.step_opening[arm] = float(opening_m)
 
-    def set_pose(self, obj: str, T_world_obj) -> None:
-        """Move an object that no hand holds (e.g. vise jaws closing) to ``T_world_obj``."""
-        self._nlp.poses[obj] = T_world_obj
-
     def set_task_frame(self, T_world_task) -> None:
         """Pose of the frame the task wrench is given in; chains read every arm's TCP in it."""
         self._nlp.task_frames[self.step] = T_world_task
@@ -394,7 +390,7 @@ def _settle_touches(nlp: KeyframeNlp, moves: dict) -> None:
     step, also those of a keyframe built after it (an arm that moved early stands there)."""
     def settled(world, step, own):
         extra = frozenset().union(*(_standing_touches(nlp, moves, a, step) for a in nlp.functions if a != own))
-        return collision.World(world.q, world.opening_m, world.poses, world.held, world.touch | extra)
+        return world.at(add_touch=extra)
     nlp.contact_worlds = {(s, a): settled(w, s, a) for (s, a), w in nlp.contact_worlds.items()}
     nlp.move_worlds = {s: settled(w, s, moves[s]) for s, w in nlp.move_worlds.items()}
 
@@ -468,13 +464,10 @@ def _add_arm_keyframe(nlp: KeyframeNlp, ctx: StepContext, arm: str, before, move
     # the approach happens during the arm's move: in the world of that move (other arms where they
     # stood then), the hand arriving with its approach opening
     approach_world = nlp.move_worlds.get(nlp.last_move.get(arm), before)
-    approach_world = collision.World(approach_world.q, approach_world.opening_m, approach_world.poses,
-                                     approach_world.held, approach_world.touch)
     for kind, world, opening in (("arriving", approach_world, pre_opening), ("leaving", contact, post_opening)):
         if abs(opening - contact_opening) > 1e-9 and (kind == "arriving" or moves_later):
             # the hand reaches the contact with its approach opening and opens there to leave
-            _add_collisions(nlp, ctx.step, ctx.action, _replace_world(world, arm, q, opening, touch), arm,
-                            f"{kind} ")
+            _add_collisions(nlp, ctx.step, ctx.action, world.at(arm, q, opening, touch), arm, f"{kind} ")
     T_contact = f.tcp(q)
     configs = [("pre", approach_world, pre_opening, holds_before)]
     if moves_later:
@@ -493,15 +486,11 @@ def _add_arm_keyframe(nlp: KeyframeNlp, ctx: StepContext, arm: str, before, move
                 - ca.sumsqr(midpoint), 0.0, ca.inf, lazy=True)   # lazy: seeds solve the poses first
         held = {o for o, (a, _) in world.held.items() if a == arm}
         k_touch = frozenset((a, b) for a, b in touch if a in held)
-        k_world = _replace_world(world, arm, q_k, opening, k_touch)
+        k_world = world.at(arm, q_k, opening, k_touch)
         _add_collisions(nlp, ctx.step, ctx.action, k_world, arm, f"{kind}-contact ")
     nlp.opening[arm] = contact_opening
     nlp.moving_opening[arm] = post_opening
     nlp.standing[arm] = frozenset(nlp.step_touch)
-
-
-def _replace_world(world: collision.World, arm: str, q, opening: float, touch) -> collision.World:
-    return collision.World({**world.q, arm: q}, {**world.opening_m, arm: opening}, world.poses, world.held, touch)
 
 
 def _add_chain_constraints(nlp: KeyframeNlp, ctx: StepContext, sem, params: dict, sigmas: dict) -> None:

@@ -140,8 +140,7 @@ def _rows_function(nlp: KeyframeNlp, world: collision.World, arm: str) -> tuple[
     """q -> every collision row of ``arm`` in ``world`` without clearance (the spheres enclose
     the meshes, so a row >= 0 means no contact), and the row labels."""
     q = ca.SX.sym("q", nlp.functions[arm].kin.nq)
-    rows = collision.collision_rows(nlp.problem, nlp.functions, collision.World(
-        {**world.q, arm: q}, world.opening_m, world.poses, world.held, world.touch), (arm,), 0.0)
+    rows = collision.collision_rows(nlp.problem, nlp.functions, world.at(arm, q), (arm,), 0.0)
     labels = [name for name, expr, _ in rows for _ in range(expr.numel())]
     return ca.Function("rows", [q], [ca.vertcat(*[expr for _, expr, _ in rows])]), labels
 
@@ -155,14 +154,6 @@ def _dense_violation(rows_f, labels, samples: np.ndarray):
     return labels[worst[0]], int(worst[1]), float(values[worst])
 
 
-def _with_touch(world: collision.World, touch, arm: str | None = None, opening_m=None) -> collision.World:
-    """``world`` with contacts ``touch`` and, if given, ``arm``'s finger travel ``opening_m``."""
-    opening = dict(world.opening_m)
-    if opening_m is not None:
-        opening[arm] = opening_m
-    return collision.World(world.q, opening, world.poses, world.held, world.touch | frozenset(touch))
-
-
 def _solve_segment(nlp, step, label, arm, ends, world, touches, waypoints, seed, max_step_m, openings):
     """The path of one move: ``ends`` = (start, post-contact or None, pre-contact or None, goal);
     ``touches`` = the contacts of the actions before and after the move, allowed on the retreat
@@ -171,11 +162,11 @@ def _solve_segment(nlp, step, label, arm, ends, world, touches, waypoints, seed,
     reach = reach_bounds_m(nlp.functions[arm].arm)
     head = [start] + ([post] if post is not None else [])
     tail = ([pre] if pre is not None else []) + [goal]
-    parts = [(np.stack(head), _rows_function(nlp, _with_touch(world, touches[0], arm, openings[0]), arm)),
-             (np.stack(tail), _rows_function(nlp, _with_touch(world, touches[1], arm, openings[1]), arm))]
+    parts = [(np.stack(head), _rows_function(nlp, world.at(arm, opening_m=openings[0], add_touch=touches[0]), arm)),
+             (np.stack(tail), _rows_function(nlp, world.at(arm, opening_m=openings[1], add_touch=touches[1]), arm))]
     held = {obj for obj, (holder, _) in world.held.items() if holder == arm}
     load_touch = {(a_, b_) for a_, b_ in touches[0] | touches[1] if a_ in held}   # the load near its supports
-    middle_rows = _rows_function(nlp, _with_touch(world, load_touch), arm)
+    middle_rows = _rows_function(nlp, world.at(add_touch=load_touch), arm)
     opening = float(world.opening_m[arm])
     a, b = head[-1], tail[0]
     interior = list(np.linspace(a, b, waypoints))[1:-1]
@@ -222,7 +213,7 @@ def _solve_interior(nlp, world, step, label, arm, a, b, n: int, seed: int):
     checked = [(f"waypoint {k}", path[k]) for k in range(1, n + 1)]
     checked += [(f"segment {k} midpoint", (path[k] + path[k + 1]) / 2) for k in range(n + 1)]
     for where, q_k in checked:
-        k_world = collision.World({**world.q, arm: q_k}, world.opening_m, world.poses, world.held, world.touch)
+        k_world = world.at(arm, q_k)
         for name, expr, lazy in collision.collision_rows(nlp.problem, nlp.functions, k_world, (arm,),
                                                          nlp.clearance_m):
             path_nlp.add(step, f"{label} {where}", name, expr, 0.0, ca.inf, lazy=lazy)
