@@ -25,7 +25,7 @@ from lgp.problem import ActionSemantics, ContinuousParam, Problem
 from lgp.types import Box, Cylinder
 from problems import common
 from problems.common import action, fact
-from robots.cell import make_cell
+from robots.cell import VISE_JAW_SIZE_M, make_cell
 from robots.panda import FINGERTIP_BEYOND_TCP_M, PALM_BEYOND_TCP_M
 
 
@@ -59,6 +59,7 @@ class BottleParams:
     tool_length_m: float = 0.15    # chosen: long enough to clear the fingers
     tool_shaft_radius_m: float = 0.012  # chosen: a 24 mm rod the fingers close on
     palm_offset_m: float = PALM_BEYOND_TCP_M  # TCP to the hand's outer face between the fingers: URDF mesh
+    grasp_model: str = "two_pad"   # common.GRASP_MODELS: two pads (default) or the paper's lumped patch
 
 
 NONNEGATIVE = {"f_z_n", "t_z_nm", "table_mu", "mat_mu", "finger_mu", "palm_mu", "tool_mu",
@@ -69,9 +70,12 @@ SURFACE_TAG = {"table": "SF(T)", "mat": "SF(M)"}
 
 
 def _validate(params: BottleParams) -> None:
+    common.check_grasp_model("bottle.grasp_model", params.grasp_model)
     for f in fields(params):
         value = getattr(params, f.name)
-        if not isinstance(value, int | float) or not math.isfinite(value):
+        if f.name == "grasp_model":
+            continue
+        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
             raise ProblemError(f"bottle.{f.name} must be a finite number, got {value!r}")
         if f.name in NONNEGATIVE:
             if value < 0:
@@ -137,13 +141,15 @@ def _twist_chain(kind: str, arm: str, p: BottleParams, effort: np.ndarray) -> Ch
     push = constant_pose(PUSH_FRAME)
     robot = common.robot_joint(arm, effort)
     if kind == "grasp_twist":
-        joints = (common.grasp_joint(f"grasp {arm} on cap", tcp, "finger_mu", "pad_radius", "grip"), robot)
+        joints = (common.grasp_joint(f"grasp {arm} on cap", tcp, "finger_mu", "pad_radius", "grip", "cap_width",
+                                    p.grasp_model), robot)
         return Chain(f"twist {arm}", _task_wrench, joints)
     if kind == "tool_twist":
         tool_com = lambda v: spatial.translation(np.array([0.0, 0.0, p.tool_length_m / 2]))  # noqa: E731
         weight = Load("tool weight", tool_com, lambda v: -gravity_wrench("tool_mass")(v), from_joint=1)
         joints = (common.push_joint("tool tip on cap", push, "tool_mu", "tool_radius"),
-                  common.grasp_joint(f"grasp {arm} on tool", tcp, "finger_mu", "pad_radius", "grip"), robot)
+                  common.grasp_joint(f"grasp {arm} on tool", tcp, "finger_mu", "pad_radius", "grip", "tool_width",
+                                     p.grasp_model), robot)
         return Chain(f"twist {arm}", _task_wrench, joints, loads=(weight,))
     mu, radius, what = {"finger_twist": ("finger_mu", "fingertip_radius", "fingertips"),
                         "palm_twist": ("palm_mu", "palm_radius", "palm")}[kind]
@@ -166,11 +172,13 @@ def _fixture_chain(fixture: str, p: BottleParams, effort: np.ndarray) -> Chain:
     side = spatial.compose(spatial.translation(np.array([0.0, 0.0, -lid_height])),
                            common.side_grasp(p.bottle_height_m - 0.02, 0.0))
     if fixture == "vise":
-        joint = common.grasp_joint("vise jaws on bottle", constant_pose(side), "finger_mu", "pad_radius",
-                                   "vise_grip")
+        jaws = spatial.compose(spatial.translation(np.array([0.0, 0.0, -lid_height])),
+                               common.side_grasp(VISE_JAW_SIZE_M[2] / 2, 0.0))   # jaws' centre on the body
+        joint = common.grasp_joint("vise jaws on bottle", constant_pose(jaws), "finger_mu", "pad_radius",
+                                   "vise_grip", "body_width", p.grasp_model)
         return Chain("fixture vise", reaction, (joint,), loads=(weight,))
     joints = (common.grasp_joint(f"grasp {fixture} on bottle", _actual_tcp_or(f"T_task_tcp:{fixture}", side),
-                                 "finger_mu", "pad_radius", "grip"),
+                                 "finger_mu", "pad_radius", "grip", "neck_width", p.grasp_model),
               common.robot_joint(fixture, effort))
     return Chain(f"fixture {fixture}", reaction, joints, loads=(weight,))
 
@@ -185,8 +193,9 @@ def _lift_chain(arm: str, obj: str, p: BottleParams, effort: np.ndarray) -> Chai
     grasp = {"bottle": common.side_grasp(p.bottle_height_m - 0.02, 0.0),
              "tool": common.top_grasp(p.tool_length_m - 0.02, 0.0),
              "cap": common.top_grasp(-CAP_GRASP_DEPTH_M, 0.0)}[obj]
+    width = {"bottle": "neck_width", "tool": "tool_width", "cap": "cap_width"}[obj]
     joints = (common.grasp_joint(f"grasp {arm} on {obj}", _actual_tcp_or(f"T_task_tcp:{arm}", grasp),
-                                 "finger_mu", "pad_radius", "grip"),
+                                 "finger_mu", "pad_radius", "grip", width, p.grasp_model),
               common.robot_joint(arm, effort))
     return Chain(f"lift {obj}", lambda v: -gravity_wrench(LIFTED_MASS[obj])(v), joints)
 
@@ -201,6 +210,8 @@ def physical_values(p: BottleParams) -> dict[str, float]:
         "pad_radius": p.finger_pad_radius_m, "fingertip_radius": p.fingertip_radius_m,
         "palm_radius": p.palm_radius_m, "tool_radius": p.tool_tip_radius_m,
         "base_radius": p.bottle_radius_m, "grip": p.grip_force_n, "vise_grip": p.vise_grip_force_n,
+        "cap_width": 2 * p.cap_radius_m, "neck_width": 2 * p.neck_radius_m, "body_width": 2 * p.bottle_radius_m,
+        "tool_width": 2 * p.tool_shaft_radius_m,
         "R_task_world": np.eye(3),
     }
 

@@ -11,8 +11,9 @@ import numpy as np
 
 from lgp import spatial
 from lgp.chains import ChainJoint
+from lgp.errors import ProblemError
 from lgp.logic import Fact, GroundAction
-from lgp.mechanics import limit_surface, torque
+from lgp.mechanics import limit_surface, torque, two_pad
 
 GRASP_FROM_TCP = spatial.pose_from_rotation_translation(spatial.rotation_x(-np.pi / 2), np.zeros(3))
 """T_tcp_grasp: the lumped-grasp contact frame (z = closing axis = TCP y)."""
@@ -56,13 +57,35 @@ def vec3(x, y, z, like):
     return np.array([x, y, z], dtype=float)
 
 
-def grasp_joint(label: str, tcp_frame, mu_key: str, radius_key: str, grip_key: str) -> ChainJoint:
-    """A lumped parallel-jaw grasp joint; ``tcp_frame(values)`` is T_task_tcp."""
+GRASP_MODELS = ("two_pad", "lumped_paper")
+"""Parallel-jaw grasp models: ``two_pad`` (each pad its own limit surface, the default: couples
+about the pads' tangent axes are friction couples, capacity about μ N d) or ``lumped_paper`` (the
+paper's single patch of capacity 2μN that leaves fz, mx, my to geometry; for reproducing it)."""
+
+
+def check_grasp_model(field: str, model) -> None:
+    """Raise ProblemError unless ``model`` is one of ``GRASP_MODELS``."""
+    if model not in GRASP_MODELS:
+        raise ProblemError(f"{field} must be one of {list(GRASP_MODELS)}, got {model!r}")
+
+
+def grasp_joint(label: str, tcp_frame, mu_key: str, radius_key: str, grip_key: str, width_key: str,
+                model: str = "two_pad") -> ChainJoint:
+    """A parallel-jaw grasp joint; ``tcp_frame(values)`` is T_task_tcp.
+
+    ``values[width_key]`` [m] is the grasped object's width between the pads (the pad distance d
+    of the two-pad model); ``model`` is one of ``GRASP_MODELS``.
+    """
+    check_grasp_model("grasp model", model)
+
     def frame(values):
         return spatial.compose(tcp_frame(values), GRASP_FROM_TCP)
 
     def margin(values, wrench):
-        return limit_surface.grasp_margin(wrench, values[mu_key], values[radius_key], values[grip_key])
+        if model == "lumped_paper":
+            return limit_surface.grasp_margin(wrench, values[mu_key], values[radius_key], values[grip_key])
+        return two_pad.two_pad_margin(wrench, values[mu_key], values[radius_key], values[grip_key],
+                                      values[width_key])
     return ChainJoint(label, frame, margin)
 
 

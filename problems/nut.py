@@ -35,6 +35,7 @@ from lgp.types import Box, Cylinder
 from problems import common
 from problems.common import action, fact
 from robots.cell import make_cell
+from robots.panda import FINGERTIP_BEYOND_TCP_M
 
 G = 9.81
 
@@ -43,7 +44,8 @@ G = 9.81
 class NutParams:
     """Physical parameters of the nut domain, each with its source."""
 
-    nut_torque_nm: float = 3.0       # task twist t_z [N·m]: DESIGN default (15 "beyond the wrist")
+    nut_torque_nm: float = 2.0       # task twist t_z [N·m]: a spanner job both fixtures hold (DESIGN's 3 N·m
+    # needs the beam pinch at x >= 0.125 m; the fingers' couple slips above mu N d = 0.6 N·m)
     weights_kg: tuple = (0.5, 1.0, 2.0, 3.0, 4.5)  # weight blocks offered: DESIGN
     beam_length_m: float = 0.5       # DESIGN
     beam_width_m: float = 0.06       # DESIGN
@@ -70,6 +72,7 @@ class NutParams:
     fixture_grasp_x_m: float = 0.09  # RF grasp along the beam from the bolt: chosen, between the bolt and the
     # spanner's grasp (the wrist carries t_z (1 - x/L) = 9.6 N·m at 15 N·m), 0.16 m from the spanner hand,
     # whose forearm then stays clear of the fixture arm's
+    grasp_model: str = "two_pad"     # common.GRASP_MODELS: two pads (default) or the paper's lumped patch
 
 
 POSITIVE = {"beam_length_m", "beam_width_m", "beam_height_m", "nut_radius_m", "nut_height_m",
@@ -87,9 +90,10 @@ def weight_name(k: int) -> str:
 
 
 def _validate(p: NutParams) -> None:
+    common.check_grasp_model("nut.grasp_model", p.grasp_model)
     for f in fields(p):
         value = getattr(p, f.name)
-        if f.name == "weights_kg":
+        if f.name in ("weights_kg", "grasp_model"):
             continue
         if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
             raise ProblemError(f"nut.{f.name} must be a finite number, got {value!r}")
@@ -269,6 +273,17 @@ def weight_grasp_offset_m(height_m: float) -> float:
     return min(max(height_m - WEIGHT_GRASP_DEPTH_M, WEIGHT_GRASP_MIN_HEIGHT_M), height_m) - height_m / 2
 
 
+def spanner_contact_below_tcp_m(p: NutParams) -> float:
+    """Depth below the TCP [m] of the centre of the pads' contact with the spanner handle: the
+    middle of their overlap, from the handle's top face (``GRASP_RAISE_M`` - thickness/2 below the
+    TCP) down to the fingertips (``FINGERTIP_BEYOND_TCP_M``) or the handle's bottom face. The
+    grasp joint sits there, so the push F on the handle makes a couple only over the 1.3 mm
+    between it and the handle's mid-line."""
+    top = GRASP_RAISE_M - p.spanner_thickness_m / 2
+    bottom = min(FINGERTIP_BEYOND_TCP_M, GRASP_RAISE_M + p.spanner_thickness_m / 2)
+    return (top + bottom) / 2
+
+
 def spanner_total_m(p: NutParams) -> float:
     """Overall length of the spanner [m]: head, handle to the grasp point, and tail."""
     return SPANNER_HEAD_M + p.spanner_length_m + SPANNER_TAIL_M
@@ -323,10 +338,14 @@ def twist_chain(kind: str, arm: str, p: NutParams, effort: np.ndarray) -> Chain:
     robot = _robot_joint(arm, effort)
     wrist = wrist_joint(arm, tcp)
     if kind == "finger_twist_nut":
-        grasp = common.grasp_joint(f"grasp {arm} on nut", tcp, "finger_mu", "pad_radius", "grip")
+        grasp = common.grasp_joint(f"grasp {arm} on nut", tcp, "finger_mu", "pad_radius", "grip", "nut_width",
+                                   p.grasp_model)
         return Chain(f"twist {arm}", _nut_wrench(kind), (grasp, wrist, robot))
     # spanner: the spanner–nut joint is geometric (the jaws fit the flats): no margin of its own
-    grasp = common.grasp_joint(f"grasp {arm} on spanner", tcp, "finger_mu", "pad_radius", "grip")
+    depth = spanner_contact_below_tcp_m(p)
+    contact = lambda v: spatial.compose(tcp(v), spatial.translation(np.array([0.0, 0.0, depth])))  # noqa: E731
+    grasp = common.grasp_joint(f"grasp {arm} on spanner", contact, "finger_mu", "pad_radius", "grip",
+                               "spanner_width", p.grasp_model)
     com = constant_pose(spatial.translation(np.array([p.spanner_length_m / 2, 0.0, 0.0])))
     weight = Load("spanner weight", com, lambda v: -gravity_wrench("spanner_mass")(v), from_joint=0)
     return Chain(f"twist {arm}", _nut_wrench(kind), (grasp, wrist, robot), loads=(weight,))
@@ -342,7 +361,8 @@ def fixture_chain(kind: str, fixture: str, p: NutParams, effort: np.ndarray | No
         return Chain(f"fixture {fixture}", reaction, (_beam_patch_joint(p),))
     nominal, key = fixture_tcp_in_nut(p), f"T_task_tcp:{fixture}"
     tcp = lambda v: v[key] if key in v else nominal  # noqa: E731  (the pre-check has no kinematics)
-    joints = (common.grasp_joint(f"grasp {fixture} on beam", tcp, "finger_mu", "pad_radius", "grip"),
+    joints = (common.grasp_joint(f"grasp {fixture} on beam", tcp, "finger_mu", "pad_radius", "grip", "beam_width",
+                                 p.grasp_model),
               wrist_joint(fixture, tcp), _robot_joint(fixture, effort))
     return Chain(f"fixture {fixture}", reaction, joints)
 
@@ -356,7 +376,8 @@ def weight_pick_chain(arm: str, weight: str, p: NutParams, effort: np.ndarray, m
     """
     offset = weight_grasp_offset_m(weight_height_m(p, mass_kg))
     tcp = constant_pose(common.top_grasp(offset, np.pi / 2))   # closing along world x (see the keyframe)
-    joints = (common.grasp_joint(f"grasp {arm} on {weight}", tcp, "finger_mu", "pad_radius", "grip"),
+    joints = (common.grasp_joint(f"grasp {arm} on {weight}", tcp, "finger_mu", "pad_radius", "grip", "weight_width",
+                                 p.grasp_model),
               _robot_joint(arm, effort))
     return Chain(f"lift {weight}", lambda v: -gravity_wrench("weight_mass")(v), joints)
 
@@ -370,6 +391,8 @@ def physical_values(p: NutParams, weight_mass_kg: float = 0.0) -> dict[str, obje
         "wrist_limit": p.wrist_limit_nm, "beam_mu": p.beam_mu, "beam_mass": p.beam_mass_kg,
         "beam_length": p.beam_length_m, "weight_mass": weight_mass_kg,
         "weight_footprint": p.weight_footprint_m, "weight_position_m": 0.5 * (lo + hi),
+        "nut_width": 2 * p.nut_radius_m, "spanner_width": p.spanner_width_m, "beam_width": p.beam_width_m,
+        "weight_width": p.weight_footprint_m,
         "R_task_world": np.eye(3),
     }
 

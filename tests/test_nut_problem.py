@@ -24,40 +24,53 @@ def _check(problem, label: str):
     return check_action(0, label, sem), sem
 
 
-def test_finger_twist_limited_by_wrist_at_15_nm():
-    check, _ = _check(_problem(2, 15.0), "finger_twist_nut(arm1, nut, arm0)")
+def test_finger_twist_limited_by_the_grasp_couple_and_the_wrist_at_15_nm():
+    """Two pads d = 2 r_nut apart resist the pure moment t_z only as a friction couple μ N d
+    (0.6 N·m); the wrist (joint 7) carries t_z up to its 12 N·m limit."""
+    check, sem = _check(_problem(2, 15.0), "finger_twist_nut(arm1, nut, arm0)")
+    p = nut.NutParams()
     assert not check.feasible
-    assert "wrist joint arm1" in check.limiting_joint
-    assert check.margin == pytest.approx(1 - 15.0 / 12.0)
+    assert "grasp arm1 on nut" in check.limiting_joint
+    couple_nm = p.finger_mu * p.grip_force_n * 2 * p.nut_radius_m
+    assert check.margin == pytest.approx(1 - (15.0 / couple_nm) ** 2)
+    margins = sem.chains[0].margins(dict(sem.physical, grasp_yaw=0.0), with_kinematics=False)
+    assert margins["twist arm1: wrist joint arm1"] == pytest.approx(1 - 15.0 / 12.0)
 
 
-def test_finger_twist_with_robot_fixture_at_3_nm():
-    check, sem = _check(_problem(2, 3.0), "finger_twist_nut(arm1, nut, arm0)")
+def test_finger_twist_with_robot_fixture_at_half_a_newton_metre():
+    check, sem = _check(_problem(2, 0.5), "finger_twist_nut(arm1, nut, arm0)")
+    p = nut.NutParams()
     assert check.feasible
     margins = {}
     for chain in sem.chains:
         margins.update(chain.margins(dict(sem.physical, grasp_yaw=0.3), with_kinematics=False))
-    assert margins["twist arm1: wrist joint arm1"] == pytest.approx(0.75)
-    # the fixture arm grasps the beam top-down: its wrist resists the whole twist, its grasp
-    # friction none of it (the moment is about an axis across the closing direction)
-    assert margins["fixture arm0: wrist joint arm0"] == pytest.approx(1 - 3.0 / 12.0)
-    assert margins["fixture arm0: grasp arm0 on beam"] == pytest.approx(1.0)
+    mu_n = p.finger_mu * p.grip_force_n
+    assert margins["twist arm1: wrist joint arm1"] == pytest.approx(1 - 0.5 / 12.0)
+    assert margins["twist arm1: grasp arm1 on nut"] == pytest.approx(1 - (0.5 / (mu_n * 2 * p.nut_radius_m)) ** 2)
+    # the fixture arm grasps the beam top-down: its wrist resists the whole twist, and its pads
+    # the same moment as a couple across the beam's width
+    assert margins["fixture arm0: wrist joint arm0"] == pytest.approx(1 - 0.5 / 12.0)
+    assert margins["fixture arm0: grasp arm0 on beam"] == pytest.approx(1 - (0.5 / (mu_n * p.beam_width_m)) ** 2)
 
 
 def test_spanner_moves_the_load_off_the_wrist_at_15_nm():
     check, sem = _check(_problem(2, 15.0), "spanner_twist(arm0, nut, arm1)")
-    assert check.feasible
     margins = {}
     for chain in sem.chains:
         margins.update(chain.margins(dict(sem.physical), with_kinematics=False))
     p = nut.NutParams()
     assert margins["twist arm0: wrist joint arm0"] == pytest.approx(1.0)
     # the push F = t_z / L at the handle: the beam grasp at x_f toward the handle resists the
-    # moment t_z - x_f F = t_z (1 - x_f / L) about the vertical, through its wrist
+    # moment t_z - x_f F = t_z (1 - x_f / L) about the vertical, through its wrist and, as a
+    # friction couple across the beam, through its pads: 9.6 N·m, far beyond μ N W = 1.5 N·m
     moment = 15.0 * (1 - p.fixture_grasp_x_m / p.spanner_length_m)
     assert margins["fixture arm1: wrist joint arm1"] == pytest.approx(1 - moment / 12.0)
-    # the push runs along the closing axis (resisted by the jaws), so friction only carries the
-    # spanner's own weight and its moment: the grasp holds
+    # (and the push along the closing axis unloads one pad to N - F/2, so it is worse still)
+    couple_nm = p.finger_mu * p.grip_force_n * p.beam_width_m
+    assert margins["fixture arm1: grasp arm1 on beam"] < 1 - (moment / couple_nm) ** 2 < 0
+    assert not check.feasible and "grasp arm1 on beam" in check.limiting_joint
+    # the push runs along the closing axis (shifting the pads' normal forces by ±F/2), so friction
+    # only carries the spanner's own weight and its moment: the grasp holds
     assert margins["twist arm0: grasp arm0 on spanner"] > 0.0
     wrench = next(c for c in sem.chains if c.name == "twist arm0").joint_wrenches(
         dict(sem.physical), with_kinematics=False)["grasp arm0 on spanner"]
@@ -84,8 +97,10 @@ def test_weight_fixture_threshold_against_design_estimate():
     That holds for a weight over the bolt; ours must sit at least ``bolt_clearance_m`` off it,
     which unloads the far end, so the exact friction-cone threshold is higher (1.94 kg at the 42 mm
     the hand on the nut needs), still below the 2 kg block: the same weights (2, 3, 4.5 kg) pass.
-    The pre-check's margin is checked against the closed form 1 - t_z / capacity at three positions (to 1e-6)."""
-    problem, p = _problem(1, 3.0), nut.NutParams()
+    The pre-check's margin is checked against the closed form 1 - t_z / capacity at three positions (to 1e-6).
+    The paper's lumped grasp model keeps the nut grasp from limiting at 3 N·m (two pads slip above
+    0.6 N·m), so the pre-check's choice is the fixture's."""
+    problem, p = nut.problem(arms=1, nut_torque_nm=3.0, grasp_model="lumped_paper"), nut.NutParams()
     margins, feasible = [], []
     for k, m in enumerate(p.weights_kg):
         lo, hi = nut.weight_position_bounds(p, m)   # tall blocks keep clear of the wrist

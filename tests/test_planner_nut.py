@@ -1,6 +1,7 @@
-"""End to end on the nut scenarios: the planner finds FN+RF (two arms, 3 N·m), FN+WF (one arm,
-3 N·m) and SP+RF (two arms, 15 N·m), agreeing with the force-only pre-check, and the plan's
-keyframes put the hand where the nut domain's chains assume it."""
+"""End to end on the nut scenarios: the planner finds FN+RF (two arms, 0.5 N·m), FN+WF (one arm,
+0.5 N·m), SP+RF (two arms, 2 N·m) and SP+WF (one arm, 2 N·m), agreeing with the force-only
+pre-check, answers no plan at 15 N·m, and the plan's keyframes put the hand where the nut
+domain's chains assume it."""
 
 import functools
 
@@ -17,7 +18,8 @@ from problems import nut
 from problems.scenarios import build_problem, load_scenarios
 
 EXPECTED = {"nut_two_arms": ("FN+RF", 4), "nut_one_arm": ("FN+WF", 6),
-            "nut_beyond_wrist_two_arms": ("SP+RF", 6)}
+            "nut_spanner_two_arms": ("SP+RF", 6), "nut_spanner_one_arm": ("SP+WF", 8),
+            "nut_beyond_wrist_two_arms": ("", 0), "nut_beyond_wrist_one_arm": ("", 0)}
 SCENARIOS = {s.name: s for s in load_scenarios() if s.name in EXPECTED}
 
 
@@ -54,6 +56,10 @@ def test_scenarios_table_names_the_expected_nut_strategies():
                                                if n in KNOWN_UNSOLVED else []) for n in sorted(EXPECTED)])
 def test_nut_scenario_strategy_and_steps(name):
     problem, result = _plan(name)
+    if EXPECTED[name] == ("", 0):
+        assert not result.found and _force_only_first(problem, SCENARIOS[name].forbid) is None
+        assert result.reason
+        return
     assert result.found, [f"{r.strategy}: {r.outcome}: {r.reason}" for r in result.records
                           if r.outcome != "pruned"]
     assert (result.strategy, len(result.steps)) == EXPECTED[name]
@@ -106,7 +112,7 @@ def test_weight_sits_at_the_pre_checks_position():
 
 @pytest.mark.slow
 def test_spanner_head_on_the_nut_and_fixture_on_the_beam():
-    problem, result = _plan("nut_beyond_wrist_two_arms")
+    problem, result = _plan("nut_spanner_two_arms")
     params = problem.semantics.params
     twist = next(s for s in result.steps if s.action.startswith("spanner_twist"))
     arm = twist.action.split("(")[1].split(",")[0]

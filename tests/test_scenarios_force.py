@@ -70,44 +70,60 @@ def _interval_feasible(lower: list[float], upper: list[float], step: float) -> b
     return None
 
 
-def bottle_expected(strategy: str, p: bottle.BottleParams) -> bool | None:
-    """DESIGN's worked check, per twist and fixture, as bounds on the extra push f_extra [N].
+def _couple_shear_cap_n(mu: float, grip_n: float, width_m: float, couple_nm: float) -> float:
+    """Largest shear [N] a two-pad grasp carries across its couple's forces (two_pad docstring):
+    ``(f/2)² + (M/d)² <= (μN)²``, i.e. ``f <= 2 sqrt((μN)² - (M/d)²)``; -inf if the couple alone slips."""
+    rest = (mu * grip_n) ** 2 - (couple_nm / width_m) ** 2
+    return 2 * math.sqrt(rest) if rest >= 0 else -math.inf
 
-    Total push f = f_z + f_extra. Twists: GT grasp carries f tangentially (f < 2 μ_f N_grip;
-    t_z is about an axis the jaws resist geometrically); FT/PT/TT push contacts resist t_z while
-    t_z < 0.6 r μ f; TT's grasp on the tool carries f minus the tool's weight. Fixtures: the
-    base on a surface resists t_z while t_z < 0.6 r_base μ_s (m g + f); RF / VF side grasps carry
-    f + m g tangentially below 2 μ_f N (grip 50 N / vise 60 N).
+
+def bottle_expected(strategy: str, p: bottle.BottleParams) -> bool | None:
+    """DESIGN's worked check, per twist and fixture, as bounds on the extra push f_extra [N],
+    with two-pad grasps.
+
+    Total push f = f_z + f_extra. Every grasp here sees the twist t_z as a couple about a pad
+    tangent axis and the push across that couple's forces, so it holds
+    ``(f/2)² + (t_z/d)² <= (μN)²`` with d the grasped width (cap, tool shaft, neck, body).
+    Twists: GT's grasp on the cap carries f; FT/PT/TT push contacts resist t_z while
+    t_z < 0.6 r μ f; TT's grasp on the tool carries f minus the tool's weight. Fixtures: the base
+    on a surface resists t_z while t_z < 0.6 r_base μ_s (m g + f); RF (neck) and VF (body, vise
+    grip) side grasps carry f + m g.
     """
     twist, fixture = strategy.split("+")
     k = 0.6
     lower, upper = [0.0], [p.f_extra_max_n]
-    grasp_cap = 2 * p.finger_mu * p.grip_force_n
     if twist == "GT":
-        upper.append(grasp_cap - p.f_z_n)
+        upper.append(_couple_shear_cap_n(p.finger_mu, p.grip_force_n, 2 * p.cap_radius_m, p.t_z_nm) - p.f_z_n)
     else:
         mu, r = {"FT": (p.finger_mu, p.fingertip_radius_m), "PT": (p.palm_mu, p.palm_radius_m),
                  "TT": (p.tool_mu, p.tool_tip_radius_m)}[twist]
         lower.append(p.t_z_nm / (k * r * mu) - p.f_z_n)
         if twist == "TT":
-            upper.append(grasp_cap + p.tool_mass_kg * G - p.f_z_n)
+            cap = _couple_shear_cap_n(p.finger_mu, p.grip_force_n, 2 * p.tool_shaft_radius_m, p.t_z_nm)
+            upper.append(cap + p.tool_mass_kg * G - p.f_z_n)
     weight = p.bottle_mass_kg * G
     if fixture in ("SF(T)", "SF(M)"):
         mu_s = p.table_mu if fixture == "SF(T)" else p.mat_mu
         lower.append(p.t_z_nm / (k * p.bottle_radius_m * mu_s) - weight - p.f_z_n)
     else:
-        grip = p.grip_force_n if fixture == "RF" else p.vise_grip_force_n
-        upper.append(2 * p.finger_mu * grip - weight - p.f_z_n)
+        grip, width = ((p.grip_force_n, 2 * p.neck_radius_m) if fixture == "RF"
+                       else (p.vise_grip_force_n, 2 * p.bottle_radius_m))
+        upper.append(_couple_shear_cap_n(p.finger_mu, grip, width, p.t_z_nm) - weight - p.f_z_n)
     return _interval_feasible(lower, upper, p.f_extra_max_n / (GRID_POINTS - 1))
 
 
 def nut_expected(strategy: str, p: nut.NutParams) -> bool | None:
-    """Closed forms for the nut domain.
+    """Closed forms for the nut domain, with two-pad grasps.
 
-    FN: the wrist (joint 7 about the TCP approach axis) carries t_z: feasible iff t_z < τ7.
-    SP: the hand pushes F = t_z / L_s along the jaws' closing axis at the TCP: no wrist torque,
-    the grasp only holds the spanner's weight (always within the limit surface here).
-    RF: a horizontal grasp along the beam: t_z is resisted by the jaws' geometry.
+    FN: the grasp on the nut resists the pure moment t_z only as a friction couple, t_z <= μ N d
+    (d = 2 r_nut across the flats); the wrist (joint 7 about the TCP approach axis) carries t_z:
+    t_z < τ7.
+    SP: the hand pushes F = t_z / L_s along the jaws' closing axis (pads at N ± F/2, F < 2N); the
+    spanner's weight m g hangs L_s/2 from the grasp: a shear m g/2 per pad and a torsion about
+    the closing axis within k Σ_i sqrt((μ N_i)² - (m g/2)²) (k = 0.6 r_pad).
+    RF: a top-down pinch across the beam at x from the bolt (the pre-check's nominal
+    ``fixture_grasp_x_m``) holds the reaction moment about the vertical as a couple: FN
+    t_z <= μ N W, SP t_z (1 - x/L_s) <= μ N W (the push F lies along the closing axis).
     WF with FN (pure moment): Σf_y = 0 pairs the beam's ends, so the friction cone holds
     μ (L min(R_-, R_+) + W/2 |R_- - R_+|) with end reactions R_± (DESIGN's estimate
     μ g (m_beam + m_w) L/2 is the case R_- = R_+), best with the weight closest to the bolt;
@@ -119,10 +135,30 @@ def nut_expected(strategy: str, p: nut.NutParams) -> bool | None:
     """
     twist, fixture = strategy.split("+")
     t_z = p.nut_torque_nm
-    if twist == "FN" and t_z >= p.wrist_limit_nm:
-        return False
+    mu_n = p.finger_mu * p.grip_force_n
+    near = lambda value, limit: abs(value - limit) <= 0.01 * limit  # noqa: E731  (grid resolution)
+    if twist == "FN":
+        if near(t_z, mu_n * 2 * p.nut_radius_m) or near(t_z, p.wrist_limit_nm):
+            return None
+        if t_z > mu_n * 2 * p.nut_radius_m or t_z >= p.wrist_limit_nm:
+            return False
+    else:
+        F = t_z / p.spanner_length_m
+        if F >= 2 * p.grip_force_n:
+            return False
+        weight_n = p.spanner_mass_kg * G
+        hang_nm = weight_n * p.spanner_length_m / 2
+        k = 0.6 * p.finger_pad_radius_m
+        pads = [(p.finger_mu * n) ** 2 - (weight_n / 2) ** 2 for n in (p.grip_force_n + F / 2, p.grip_force_n - F / 2)]
+        capacity = k * sum(math.sqrt(max(c, 0.0)) for c in pads)
+        if near(hang_nm, capacity):
+            return None
+        if hang_nm > capacity:
+            return False
     if fixture == "RF":
-        return True
+        moment = t_z if twist == "FN" else t_z * (1 - p.fixture_grasp_x_m / p.spanner_length_m)
+        capacity = mu_n * p.beam_width_m
+        return None if near(moment, capacity) else moment < capacity
     liftable = [m for m in p.weights_kg if m * G < 2 * p.finger_mu * p.grip_force_n]
     L, W = p.beam_length_m, p.beam_width_m
     lo, hi = nut.weight_position_bounds(p)
@@ -164,7 +200,8 @@ def _nut_params(overrides) -> nut.NutParams:
 
 
 KEY_SCENARIOS = ["A1_table_high_mu", "A1_table_low_mu_one_arm", "A2_mat_FT", "nut_one_arm",
-                 "nut_beyond_wrist_one_arm", "nut_beyond_wrist_two_arms"]
+                 "nut_spanner_two_arms", "nut_spanner_one_arm", "nut_beyond_wrist_one_arm",
+                 "nut_beyond_wrist_two_arms"]
 
 
 @pytest.mark.parametrize("name", KEY_SCENARIOS)
@@ -197,7 +234,7 @@ def test_worked_check_thresholds():
     assert bottle_expected("GT+SF(T)", replace_bottle(table_mu=0.6)) is True
     assert bottle_expected("FT+SF(M)", replace_bottle()) is False
     assert bottle_expected("FT+SF(M)", replace_bottle(finger_mu=1.0)) is True
-    q = nut.NutParams()
+    q = nut.NutParams(nut_torque_nm=3.0)   # DESIGN's worked example
     m_needed = q.nut_torque_nm / (q.beam_mu * G * q.beam_length_m / 2) - q.beam_mass_kg
     assert 1.4 < m_needed < 1.5
     assert math.isclose(2 * q.finger_mu * q.grip_force_n / G, 5.1, abs_tol=0.01)
@@ -209,9 +246,11 @@ def replace_bottle(**kw) -> bottle.BottleParams:
 
 def test_one_arm_nut_plan_uses_lightest_sufficient_weight():
     """The shortest one-arm plan picks the first (lightest) weight the beam's friction cone
-    accepts: 2 kg (0.5 and 1 kg are below the ≈ 1.45 kg threshold)."""
+    accepts: at 0.5 N·m, with DESIGN's estimate t_z / (μ g L/2) - m_beam < 0 kg, the 0.5 kg block."""
     first, _ = _search("nut_one_arm", exhaustive=False)
     problem = _problem("nut_one_arm")
     masses = problem.semantics.params.weights_kg
     weight = next(a.split(", ")[1] for a in first[2] if a.startswith("weight_fixture"))
-    assert masses[int(weight.removeprefix("weight"))] == 2.0
+    p = problem.semantics.params
+    assert p.nut_torque_nm / (p.beam_mu * G * p.beam_length_m / 2) - p.beam_mass_kg < 0.5
+    assert masses[int(weight.removeprefix("weight"))] == 0.5
