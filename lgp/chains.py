@@ -35,6 +35,11 @@ WrenchFn = Callable[[Values], object]
 """values -> a wrench [N, N·m] (numpy (..., 6) or CasADi 6x1)."""
 MarginFn = Callable[[Values, object], object]
 """(values, wrench in the joint frame) -> signed margin (numpy (...,) or (..., n); CasADi)."""
+VariableFn = Callable[[str, int, float, float, float], object]
+"""(name, size, lower, upper, initial) -> a new NLP decision variable (CasADi column)."""
+RowsFn = Callable[[Values, object, VariableFn], list]
+"""(values, CasADi wrench in the joint frame, new_variable) -> ``[(name, expr, lower, upper)]``:
+the joint's stability as NLP rows over auxiliary variables it creates (multipliers, splits)."""
 
 
 @dataclass(frozen=True)
@@ -57,8 +62,9 @@ class ChainJoint:
 
     ``needs_kinematics`` marks joints (robot torques) that can only be evaluated once
     configurations exist; the force pre-check skips them. ``symbolic`` is False for joints
-    whose margin has no CasADi form (an LP containment check): the NLP leaves them to the
-    pre-check and the Monte-Carlo evaluation, which fix the force choices they depend on.
+    whose margin has no CasADi form (an LP containment check): the NLP uses their ``nlp_rows``
+    if they have them, and otherwise leaves them to the pre-check and the Monte-Carlo
+    evaluation, which then fix the force choices they depend on.
     """
 
     label: str
@@ -66,6 +72,12 @@ class ChainJoint:
     margin: MarginFn
     needs_kinematics: bool = False
     symbolic: bool = True
+    nlp_rows: RowsFn | None = None
+    """The NLP form of a joint whose margin has no CasADi form (``symbolic`` False): rows over
+    auxiliary variables, e.g. the friction-cone multipliers of the beam's corners."""
+    contact: bool = True
+    """A contact or grasp, whose frame orientation is uncertain (its ``frame_angle_key`` rotates
+    it in the Monte-Carlo); False for robot joints."""
 
 
 @dataclass(frozen=True)
@@ -104,6 +116,9 @@ class Chain:
                 if load.from_joint <= index:
                     T_joint_load = spatial.compose(T_joint_task, load.frame(values))
                     total = total + spatial.transform_wrench(T_joint_load, load.wrench(values))
+            angles = values.get(frame_angle_key(joint.label)) if joint.contact else None
+            if angles is not None and not spatial.is_symbolic(total):
+                total = _rotate_into(angles, total)
             out[joint.label] = total
         return out
 
@@ -112,6 +127,30 @@ class Chain:
         wrenches = self.joint_wrenches(values, with_kinematics, wrench_offset)
         return {f"{self.name}: {joint.label}": joint.margin(values, wrenches[joint.label])
                 for joint in self.joints if joint.label in wrenches}
+
+
+def frame_angle_key(label: str) -> str:
+    """Values key of a contact joint's frame perturbation: a rotation vector [rad] (3,) that turns
+    the joint frame about its origin (nominal zero; absent: unperturbed)."""
+    return f"frame_angle:{label}"
+
+
+def frame_angle_values(chains) -> dict[str, np.ndarray]:
+    """Nominal (zero) frame perturbations of every contact joint of ``chains``; perturbed as
+    ``ParamKind.FRAME_ANGLE`` they model contact normals known only to a few degrees."""
+    return {frame_angle_key(j.label): np.zeros(3) for c in chains for j in c.joints if j.contact}
+
+
+def _rotate_into(angles, wrench):
+    """The wrench (..., 6) expressed in the joint frame turned by the rotation vector ``angles``
+    (..., 3) [rad] about its origin: force and moment rotated by Rᵀ."""
+    from lgp.robustness import rotation_from_angles
+
+    R = rotation_from_angles(np.asarray(angles, dtype=float))
+    w = np.asarray(wrench, dtype=float)
+    force = np.einsum("...ji,...j->...i", R, w[..., :3])
+    moment = np.einsum("...ji,...j->...i", R, w[..., 3:])
+    return np.concatenate([force, moment], axis=-1)
 
 
 def worst_margin(margins: Mapping[str, object]) -> tuple[str, float]:

@@ -84,3 +84,19 @@ def finger_shift_in_joint(arm: ArmModel, link_name: str, opening_m: float) -> np
         return np.zeros(3)
     _, axis = closing_axis_in_joint(arm)
     return sign * (opening_m - arm.finger_geometry_opening_m) * axis
+
+
+def centroid_m(shapes) -> np.ndarray:
+    """Volume centroid [m] of boxes and cylinders (in their common frame): the centre of mass of
+    a body of uniform density made of them (overlaps counted twice)."""
+    volumes, centres = [], []
+    for shape in shapes:
+        if isinstance(shape, Box):
+            volumes.append(float(np.prod(shape.size_m)))
+            centres.append(shape.T_world_box[:3, 3])
+        else:
+            volumes.append(float(np.pi * shape.radius_m**2 * shape.height_m))
+            centres.append(shape.T_world_cylinder[:3, 3])
+    if not volumes:
+        return np.zeros(3)
+    return np.average(np.array(centres), axis=0, weights=np.array(volumes))

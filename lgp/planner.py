@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from lgp import robustness
+from lgp.chains import frame_angle_values
 from lgp.errors import ConfigError, LgpError, ModelError
 from lgp.logic import Skeleton, enumerate_skeletons
 from lgp.nlp import keyframes
@@ -125,6 +126,27 @@ class SkeletonRecord:
 
 
 @dataclass(frozen=True)
+class Refinement:
+    """Robust mode: how the whole NLP's minimisation of the surrogate cost changed the feasible
+    step-wise seed (whose force parameters are the pre-check's robust grid choice).
+
+    ``*_objective`` are the NLP's cost (configuration smoothness, force anchor, surrogate
+    ``-log Φ``); ``*_cost`` the Monte-Carlo ``-log Pr[success]`` of the plan at that point. The
+    plan keeps the point with the lower Monte-Carlo cost (``kept``: "refined" or "seed").
+    """
+
+    seed_objective: float
+    objective: float
+    seed_cost: float
+    cost: float
+    seed_params: dict
+    """Force parameters of the seed, ``"<name>_s<step>" -> value``."""
+    params: dict
+    """Force parameters after the refinement."""
+    kept: str
+
+
+@dataclass(frozen=True)
 class PlanResult:
     """The planner's answer: the chosen plan (if any) and the record of every skeleton tried."""
 
@@ -149,6 +171,8 @@ class PlanResult:
     """One time-optimal trajectory per path (``lgp.timing``: velocity, acceleration and torque
     limits of the empty arm; carried masses are not yet modelled), None where timing failed."""
     timing_failures: tuple[str, ...] = ()
+    refinement: Refinement | None = None
+    """Robust mode: the NLP's refinement of the chosen plan's seed (None otherwise)."""
 
     @property
     def motion_duration_s(self) -> float:
@@ -205,7 +229,8 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
             nlp = keyframes.build(problem, skeleton, functions, choices, sigmas, clearance_m=config.clearance_m)
             solution = keyframes.solve(nlp, starts=config.nlp_starts, seed=config.seed,
                                        deadline=min(t_start + config.time_budget_s,
-                                                    time.perf_counter() + config.nlp_time_per_step_s * len(skeleton)))
+                                                    time.perf_counter() + config.nlp_time_per_step_s * len(skeleton)),
+                                       refine=config.robust)
         except ModelError as err:
             records.append(SkeletonRecord(strategy, skeleton.names, "not_modelled", str(err)))
             continue
@@ -223,6 +248,17 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
             continue
         t_rob = time.perf_counter()
         steps, cost, probability, step_values = _score(problem, skeleton, nlp, solution, choices, config)
+        refinement = None
+        if solution.seed_x is not None:
+            seed = keyframes.solution_at(nlp, solution.seed_x)
+            seed_scored = _score(problem, skeleton, nlp, seed, choices, config)
+            kept = "refined" if cost <= seed_scored[1] else "seed"
+            refinement = Refinement(solution.seed_objective, solution.objective, seed_scored[1], cost,
+                                    _force_values(problem, skeleton, seed), _force_values(problem, skeleton, solution),
+                                    kept)
+            if kept == "seed":
+                solution = seed
+                steps, cost, probability, step_values = seed_scored
         times["robustness"] += time.perf_counter() - t_rob
         solved_signatures.add(signature)
         if config.robust and math.isinf(cost):
@@ -249,7 +285,8 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         records.append(SkeletonRecord(strategy, skeleton.names, "solved",
                                       f"cost {cost:.3f}, Pr {probability:.2f}", cost, probability,
                                       time.perf_counter() - t_sk))
-        best = (strategy, skeleton, cost, probability, steps, nlp, solution, step_values, paths, verification)
+        best = (strategy, skeleton, cost, probability, steps, nlp, solution, step_values, paths, verification,
+                refinement)
     if best is None:
         _close_times(times, t_start)
         failed = sum(r.outcome == "verification_failed" for r in records)
@@ -259,7 +296,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
                   if out_of_time else f"no skeleton up to {config.max_length} steps is feasible") + (
             f" ({failed} solved but failed the verification)" if failed else "")
         return PlanResult(False, "", (), math.inf, 0.0, tuple(records), times, reason)
-    strategy, skeleton, cost, probability, steps, nlp, solution, step_values, paths, verification = best
+    strategy, skeleton, cost, probability, steps, nlp, solution, step_values, paths, verification, refinement = best
     t_timing = time.perf_counter()
     trajectories, timing_failures = [], []
     for segment in paths:
@@ -282,7 +319,18 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         log.warning("plan %s failed its replay: %s", strategy, replayed.first_violation)
     return PlanResult(True, strategy, steps, cost, probability, tuple(records), times,
                       verification=verification, paths=paths, replay=replayed, trajectories=tuple(trajectories),
-                      timing_failures=tuple(timing_failures))
+                      timing_failures=tuple(timing_failures), refinement=refinement)
+
+
+def _force_values(problem: Problem, skeleton: Skeleton, solution) -> dict:
+    """The NLP's force parameters, ``"<name>_s<step>" -> value``."""
+    out = {}
+    for step, (act, state) in enumerate(zip(skeleton.actions, skeleton.states, strict=False)):
+        for p in problem.semantics(act, state).params:
+            key = f"{p.name}_s{step}"
+            if p.affects_force and key in solution.params:
+                out[key] = float(solution.params[key])
+    return out
 
 
 def _check(problem, nlp, solution, step_values, config: PlannerConfig, times: dict):
@@ -328,7 +376,7 @@ def _force_choices(problem: Problem, skeleton: Skeleton, config: PlannerConfig):
             return {}, check.reason()
         choices[step] = check.best_params
         if config.robust and check.best_params:
-            choices[step] = _robust_choice(sem, check.best_params, config)
+            choices[step] = _robust_choice(sem, check.best_params, config, step)
     return choices, ""
 
 
@@ -350,39 +398,57 @@ def _surrogate_sigmas(problem: Problem, skeleton: Skeleton, choices: dict, confi
 
                 def single(values, chain=chain, label=label):
                     return chain.margins(values, with_kinematics=False)[label]
-                sigma = np.asarray(robustness.margin_sigma(single, nominal, _kinds(sem), config.perturbations))
+                sigma = np.asarray(robustness.margin_sigma(single, *_perturbed(sem, nominal), config.perturbations))
                 sigmas[label] = float(np.max(sigma))
         out[step] = sigmas
     return out
 
 
-def _kinds(sem) -> dict:
-    return {k: ParamKind[v] for k, v in sem.kinds.items() if k in sem.physical}
+def _perturbed(sem, values: dict) -> tuple[dict, dict]:
+    """(values with every contact joint's nominal frame rotation, the kind of every perturbed
+    value): the domain's kinds and FRAME_ANGLE for the frames."""
+    frames = frame_angle_values(sem.chains)
+    kinds = {k: ParamKind[v] for k, v in sem.kinds.items() if k in sem.physical}
+    kinds.update({k: ParamKind.FRAME_ANGLE for k in frames})
+    return {**values, **frames}, kinds
 
 
-def _robust_choice(sem, nominal_choice: dict, config: PlannerConfig) -> dict:
-    """The force parameters (on the pre-check grid) with the lowest Monte-Carlo cost."""
+ROBUST_GRID_POINTS = GRID_POINTS // 2 + 1
+"""Grid points per force parameter of the robust choice (41 over [0, 40] N: 1 N steps)."""
+ROBUST_SWEEPS = 2
+"""Coordinate sweeps of the robust choice over the force parameters (one suffices for one)."""
+
+
+def _robust_choice(sem, nominal_choice: dict, config: PlannerConfig, step: int) -> dict:
+    """The force parameters with the lowest kinematics-free Monte-Carlo cost, from the
+    pre-check's choice: a grid over each force parameter in turn, the others held, for
+    ``ROBUST_SWEEPS`` sweeps (the NLP then refines every parameter together)."""
     force = [p for p in sem.params if p.affects_force]
-    if len(force) != 1:
-        return nominal_choice
-    p = force[0]
-    best_value, best_cost = nominal_choice[p.name], math.inf
-    for value in np.linspace(p.lower, p.upper, GRID_POINTS // 2 + 1):
-        values = {**sem.physical, **{q.name: q.initial for q in sem.params}, p.name: value}
-        estimate = _monte_carlo(sem, values, config, with_kinematics=False)
-        if estimate.cost < best_cost - 1e-12:
-            best_value, best_cost = float(value), estimate.cost
-    return {p.name: best_value}
+    choice = dict(nominal_choice)
+    fixed = {q.name: q.initial for q in sem.params if not q.affects_force}
+
+    def cost(candidate):
+        return _monte_carlo(sem, {**sem.physical, **fixed, **candidate}, config, False, step).cost
+    best_cost = cost(choice)
+    for _ in range(ROBUST_SWEEPS if len(force) > 1 else 1):
+        for p in force:
+            for value in np.linspace(p.lower, p.upper, ROBUST_GRID_POINTS):
+                candidate = {**choice, p.name: float(value)}
+                c = cost(candidate)
+                if c < best_cost - 1e-12:
+                    choice, best_cost = candidate, c
+    return choice
 
 
-def _monte_carlo(sem, values: dict, config: PlannerConfig, with_kinematics: bool):
+def _monte_carlo(sem, values: dict, config: PlannerConfig, with_kinematics: bool, step: int):
+    """Monte-Carlo estimate of one forceful action (``step`` selects its independent stream)."""
     def margin_fn(sampled):
         out = {}
         for chain in sem.chains:
             out.update(chain.margins(sampled, with_kinematics=with_kinematics))
         return out
-    return robustness.monte_carlo(margin_fn, values, _kinds(sem), config.perturbations,
-                                  seed=config.seed)
+    return robustness.monte_carlo(margin_fn, *_perturbed(sem, values), config.perturbations,
+                                  seed=config.seed, stream=step + 1)
 
 
 def _score(problem, skeleton, nlp, solution, choices, config):
@@ -395,7 +461,7 @@ def _score(problem, skeleton, nlp, solution, choices, config):
         sem = problem.semantics(act, state)
         params = dict(choices.get(step, {}))   # fixed force choices, unless the NLP chose them
         params.update({keyframes.variable_step(k)[0]: v for k, v in solution.params.items()
-                       if keyframes.variable_step(k)[1] == step})
+                       if keyframes.variable_step(k)[1] == step and not k.startswith(keyframes.AUX_PREFIX)})
         configs = {arm: q for (s, arm), q in solution.configurations.items() if s == step}
         margins, wrenches, probability, cost = {}, {}, None, None
         if sem.forceful:
@@ -411,7 +477,7 @@ def _score(problem, skeleton, nlp, solution, choices, config):
                 margins.update({k: float(np.min(v)) for k, v in chain.margins(values).items()})
                 wrenches.update({f"{chain.name}: {k}": np.asarray(w, dtype=float).ravel()
                                  for k, w in chain.joint_wrenches(values).items()})
-            estimate = _monte_carlo(sem, values, config, with_kinematics=True)
+            estimate = _monte_carlo(sem, values, config, with_kinematics=True, step=step)
             probability, cost = estimate.probability, estimate.cost
             total_cost += cost
             total_probability *= probability

@@ -93,6 +93,9 @@ class Problem:
     """Cylinders in each movable object's own frame (for pictures of keyframes)."""
     support: str = "table"
     """Name of the box the arms stand on: its top is a half-space for the collision spheres."""
+    object_masses_kg: Mapping[str, float] = field(default_factory=dict)
+    """Mass of each movable object an arm may carry [kg] (its centre of mass is the centroid of
+    its shapes): the verification checks the joint torques with it wherever it is carried."""
 
     def arm(self, name: str) -> ArmModel:
         for arm in self.arms:

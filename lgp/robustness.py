@@ -29,7 +29,11 @@ FIXED              ``θ`` (not perturbed)                        --
 ``ε`` are independent standard normals. The wrench is perturbed component-wise relative to
 its nominal value (unit-consistent; direction errors come from FRAME_ANGLE parameters).
 Each parameter draws from its own stream ``default_rng([seed, crc32(name)])``, so samples
-are reproducible by seed and do not change when other parameters are added.
+are reproducible by seed and do not change when other parameters are added; ``stream`` k > 0
+appends k, and the planner gives forceful action number ``step`` the stream ``step + 1``: the
+actions' samples are independent, so multiplying their probabilities into ``Pr[plan]`` is exact
+for the sampled model. FRAME_ANGLE parameters are the contact joints' frame rotations
+(:func:`lgp.chains.frame_angle_values`), one rotation vector per contact or grasp.
 """
 
 from __future__ import annotations
@@ -174,19 +178,26 @@ def parameter_std(nominal: Mapping[str, float | np.ndarray], kinds: Mapping[str,
 
 
 @functools.lru_cache(maxsize=4096)
-def _seed_sequence(seed: int, name: str) -> np.random.SeedSequence:
-    """The (immutable, never spawned) seed of one parameter's stream."""
-    return np.random.SeedSequence([seed, zlib.crc32(name.encode())])
+def _seed_sequence(seed: int, name: str, stream: int = 0) -> np.random.SeedSequence:
+    """The (immutable, never spawned) seed of one parameter's samples in ``stream``: entropy
+    ``[seed, crc32(name)]`` for stream 0, ``[seed, crc32(name), stream]`` otherwise."""
+    entropy = [seed, zlib.crc32(name.encode())] + ([stream] if stream else [])
+    return np.random.SeedSequence(entropy)
 
 
 def sample_parameters(nominal: Mapping[str, float | np.ndarray], kinds: Mapping[str, ParamKind],
                       sizes: PerturbationSizes, n: int | None = None,
-                      seed: int | None = None) -> dict[str, np.ndarray]:
+                      seed: int | None = None, stream: int = 0) -> dict[str, np.ndarray]:
     """Perturbed samples of every parameter, each with a leading axis of length ``n``.
 
     ``n`` and ``seed`` default to ``sizes.samples`` and ``sizes.seed``. Parameters missing
-    from ``kinds`` are FIXED. Returns ``{name: array (n, *shape(nominal[name]))}``.
+    from ``kinds`` are FIXED. ``stream`` (an integer >= 0) selects independent samples for the
+    same seed: the planner gives each forceful action of a plan its own stream, so the actions'
+    successes are independent and ``Pr[plan]`` is their product. Returns
+    ``{name: array (n, *shape(nominal[name]))}``.
     """
+    if not isinstance(stream, numbers.Integral) or isinstance(stream, bool) or stream < 0:
+        raise ProblemError(f"stream must be an integer >= 0, got {stream!r}")
     n = sizes.samples if n is None else n
     seed = sizes.seed if seed is None else seed
     if not isinstance(n, numbers.Integral) or isinstance(n, bool) or n < 1:
@@ -202,7 +213,7 @@ def sample_parameters(nominal: Mapping[str, float | np.ndarray], kinds: Mapping[
         if not np.any(std):
             samples[name] = np.broadcast_to(arr, (n,) + arr.shape).copy()
             continue
-        rng = np.random.Generator(np.random.PCG64(_seed_sequence(int(seed), name)))
+        rng = np.random.Generator(np.random.PCG64(_seed_sequence(int(seed), name, int(stream))))
         draw = arr + std * rng.standard_normal((n,) + arr.shape)
         floor = _KIND_RULES[kind][2]
         if floor is not None:
@@ -253,16 +264,17 @@ def _margin_table(margins, n: int) -> dict[str, np.ndarray]:
 def monte_carlo(margin_fn: Callable[[dict[str, np.ndarray]], object],
                 nominal: Mapping[str, float | np.ndarray], kinds: Mapping[str, ParamKind],
                 sizes: PerturbationSizes, *, n: int | None = None,
-                seed: int | None = None) -> RobustnessEstimate:
+                seed: int | None = None, stream: int = 0) -> RobustnessEstimate:
     """Estimate Pr[every margin >= 0] from perturbed samples.
 
-    ``margin_fn`` maps the dict of batched parameters (see :func:`sample_parameters`) to an
+    ``margin_fn`` maps the dict of batched parameters (see :func:`sample_parameters`, which
+    ``stream`` is passed to) to an
     ``(n, m)`` array of margins or to a dict ``label -> (n,)`` (or ``(n, m_label)``) arrays.
     A sample succeeds iff all its margins are >= 0 (NaN counts as a violation).
     """
     n = sizes.samples if n is None else n
     seed = sizes.seed if seed is None else seed
-    params = sample_parameters(nominal, kinds, sizes, n=n, seed=seed)
+    params = sample_parameters(nominal, kinds, sizes, n=n, seed=seed, stream=stream)
     table = _margin_table(margin_fn(params), n)
     success = np.ones(n, dtype=bool)
     violations = {}

@@ -10,6 +10,9 @@ with other tools:
 * every chain margin, evaluated in numpy at the solution with Pinocchio's gravity torques,
   Jacobians and tool poses (LP joints included), is >= 0;
 * every path waypoint is within the joint limits and every path NLP succeeded;
+* wherever an arm carries an object with a mass, at keyframes and path waypoints, its static
+  joint torques with the load (Pinocchio gravity plus the load through the Jacobian) are within
+  the effort limits;
 * the whole plan walked densely with the real collision meshes (``lgp.verify_motion``): no two
   bodies that the step does not declare in contact penetrate, and every grasp's pads touch.
 """
@@ -83,6 +86,54 @@ def _pinocchio_values(arm, q, T_world_task) -> dict:
     if T_world_task is not None:
         out[f"T_task_tcp:{arm.name}"] = np.linalg.inv(T_world_task) @ _tcp_pinocchio(arm, q)
     return out
+
+
+G_MPS2 = 9.81
+"""Gravitational acceleration [m/s²]."""
+
+
+def payload_torques(arm, q, T_tcp_obj: np.ndarray, mass_kg: float, com_obj_m: np.ndarray) -> np.ndarray:
+    """Static joint torques [N·m] of ``arm`` at ``q`` holding an object of ``mass_kg`` [kg] whose
+    centre of mass is ``com_obj_m`` in its frame, grasped at ``T_tcp_obj``: Pinocchio's gravity
+    torques plus ``Jᵀ w`` with ``w`` the wrench the hand exerts to hold the load up (force
+    ``m g`` upwards at the centre of mass, as a force and moment at the TCP, world axes)."""
+    model, data = arm.model, arm.model.createData()
+    q = np.asarray(q, dtype=float)
+    fid = model.getFrameId(arm.tcp_frame)
+    pin.forwardKinematics(model, data, q)
+    pin.updateFramePlacements(model, data)
+    J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+    T_world_tcp = data.oMf[fid].homogeneous
+    r = T_world_tcp[:3, :3] @ (T_tcp_obj[:3, :3] @ com_obj_m + T_tcp_obj[:3, 3])
+    force = np.array([0.0, 0.0, mass_kg * G_MPS2])
+    return pin.computeGeneralizedGravity(model, data, q) + J.T @ np.concatenate([force, np.cross(r, force)])
+
+
+def _payload_failures(problem, arms: dict, carried: list, configurations: dict, paths, checks: dict) -> list[str]:
+    """Joint torques within the effort limits at every keyframe and path waypoint where an arm
+    carries an object with a mass (``Problem.object_masses_kg``)."""
+    from lgp.geometry import centroid_m
+
+    failures = []
+    checks.setdefault("payload torques", 0)
+    for obj, first, last, arm_name, T_tcp_obj in carried:
+        mass = problem.object_masses_kg.get(obj)
+        if not mass:
+            continue
+        arm, com = arms[arm_name], centroid_m(problem.object_shapes.get(obj, ()))
+        effort = np.asarray(arm.model.effortLimit, dtype=float)
+        where = [(f"step {s} keyframe", q) for (s, a), q in configurations.items()
+                 if a == arm_name and first <= s <= last]
+        where += [(f"step {seg.step} path waypoint {k}", q) for seg in paths
+                  if seg.arm == arm_name and first < seg.step < last for k, q in enumerate(seg.waypoints)]
+        for label, q in where:
+            checks["payload torques"] += 1
+            ratio = np.abs(payload_torques(arm, q, T_tcp_obj, mass, com)) / effort
+            if np.max(ratio) > 1.0:
+                j = int(np.argmax(ratio))
+                failures.append(f"{label}: carrying {obj} ({mass:g} kg) needs joint {j + 1} of {arm_name} at "
+                                f"{ratio[j]:.2f}x its {effort[j]:g} N·m limit")
+    return failures
 
 
 def verify(problem, nlp, solution, step_values: dict, paths=(), clearance_m: float = 0.005,
@@ -172,6 +223,7 @@ def verify(problem, nlp, solution, step_values: dict, paths=(), clearance_m: flo
             checks["path waypoints (joint limits)"] += 1
             if not _within_limits(arms[segment.arm].model, q):
                 failures.append(f"step {segment.step} path waypoint {k}: outside the joint limits")
+    failures += _payload_failures(problem, arms, carried, solution.configurations, paths, checks)
     motion = check_plan(problem, nlp, solution, paths, clearance_m, max_step_m)
     checks["dense mesh samples"] = motion.samples
     checks["grasp pads"] = len(motion.grasp_gaps_m)

@@ -18,9 +18,10 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from lgp import spatial
-from lgp.chains import Chain, Load, constant_pose, gravity_wrench
+from lgp.chains import Chain, ChainJoint, Load, constant_pose, gravity_wrench
 from lgp.errors import ProblemError
 from lgp.logic import GroundAction, State
+from lgp.mechanics import load_sharing
 from lgp.problem import ActionSemantics, ContinuousParam, Problem
 from lgp.types import Box, Cylinder
 from problems import common
@@ -53,6 +54,7 @@ class BottleParams:
     tool_tip_radius_m: float = 0.025     # DESIGN
     grip_force_n: float = 50.0     # robot hand: authors' code
     vise_grip_force_n: float = 60.0  # authors' code
+    vise_base_mu: float = 0.4      # bottle base on the vise's steel base: chosen (plastic on steel)
     f_extra_max_n: float = 40.0    # DESIGN bound on the extra downward force
     tool_mass_kg: float = 0.2      # chosen: a light aluminium pusher
     cap_mass_kg: float = 0.02      # chosen: a plastic pill-bottle cap
@@ -63,7 +65,7 @@ class BottleParams:
 
 
 NONNEGATIVE = {"f_z_n", "t_z_nm", "table_mu", "mat_mu", "finger_mu", "palm_mu", "tool_mu",
-               "f_extra_max_n"}
+               "f_extra_max_n", "vise_base_mu"}
 TWISTS = {"grasp_twist": "GT", "finger_twist": "FT", "palm_twist": "PT", "tool_twist": "TT"}
 TAG_ORDER = ("GT", "FT", "PT", "TT", "RF", "VF", "SF(T)", "SF(M)")
 SURFACE_TAG = {"table": "SF(T)", "mat": "SF(M)"}
@@ -157,8 +159,14 @@ def _twist_chain(kind: str, arm: str, p: BottleParams, effort: np.ndarray) -> Ch
     return Chain(f"twist {arm}", _task_wrench, joints)
 
 
-def _fixture_chain(fixture: str, p: BottleParams, effort: np.ndarray) -> Chain:
-    """What holds the bottle: it must supply -(task wrench + bottle weight) to the bottle."""
+def _fixture_chain(fixture: str, p: BottleParams, effort: np.ndarray, stands_on: str = "table") -> Chain:
+    """What holds the bottle: it must supply -(task wrench + bottle weight) to the bottle.
+
+    A grasp fixture (RF, VF) holds the bottle while it stands on ``stands_on`` (the table or the
+    mat for RF, the vise's base for VF): with two-pad grasps the load is shared
+    (:func:`_grasp_and_support_joint`); with the paper's lumped model the grasp takes it all.
+    A fixture arm's joint torques are checked with the whole load (conservative: any split the
+    contacts allow leaves the arm at most that)."""
     lid_height = p.bottle_height_m + p.cap_height_m
     reaction = lambda v: -_task_wrench(v)  # noqa: E731
     com = constant_pose(spatial.translation(np.array([0.0, 0.0, -lid_height / 2])))
@@ -172,15 +180,51 @@ def _fixture_chain(fixture: str, p: BottleParams, effort: np.ndarray) -> Chain:
     side = spatial.compose(spatial.translation(np.array([0.0, 0.0, -lid_height])),
                            common.side_grasp(p.bottle_height_m - 0.02, 0.0))
     if fixture == "vise":
-        jaws = spatial.compose(spatial.translation(np.array([0.0, 0.0, -lid_height])),
-                               common.side_grasp(VISE_JAW_SIZE_M[2] / 2, 0.0))   # jaws' centre on the body
-        joint = common.grasp_joint("vise jaws on bottle", constant_pose(jaws), "finger_mu", "pad_radius",
-                                   "vise_grip", "body_width", p.grasp_model)
-        return Chain("fixture vise", reaction, (joint,), loads=(weight,))
-    joints = (common.grasp_joint(f"grasp {fixture} on bottle", _actual_tcp_or(f"T_task_tcp:{fixture}", side),
-                                 "finger_mu", "pad_radius", "grip", "neck_width", p.grasp_model),
-              common.robot_joint(fixture, effort))
-    return Chain(f"fixture {fixture}", reaction, joints, loads=(weight,))
+        jaws = constant_pose(spatial.compose(spatial.translation(np.array([0.0, 0.0, -lid_height])),
+                                             common.side_grasp(VISE_JAW_SIZE_M[2] / 2, 0.0)))  # jaws' centre
+        grasp = ("vise jaws on bottle", jaws, "vise_grip", "body_width", "vise_base_mu")
+    else:
+        grasp = (f"grasp {fixture} on bottle", _actual_tcp_or(f"T_task_tcp:{fixture}", side), "grip", "neck_width",
+                 f"{stands_on}_mu")
+    label, tcp, grip, width, support_mu = grasp
+    if p.grasp_model == "two_pad":
+        joint = _grasp_and_support_joint(f"{label} and base on {'vise base' if fixture == 'vise' else stands_on}",
+                                         tcp, grip, width, support_mu, p)
+    else:
+        joint = common.grasp_joint(label, tcp, "finger_mu", "pad_radius", grip, width, p.grasp_model)
+    robot = () if fixture == "vise" else (common.robot_joint(fixture, effort),)
+    return Chain(f"fixture {fixture}", reaction, (joint,) + robot, loads=(weight,))
+
+
+def _grasp_and_support_joint(label: str, tcp, grip_key: str, width_key: str, support_mu_key: str,
+                             p: BottleParams) -> ChainJoint:
+    """A grasp on the bottle in parallel with the base it stands on (``lgp.mechanics.load_sharing``):
+    stable iff some split of the wrench keeps both the two-pad grasp and the base (friction and
+    tipping) stable. Joint frame: the bottle's base centre (z up, into the bottle); in the NLP the
+    split (the base's wrench and pad 1's torsion) is a decision variable."""
+    T_task_obj = spatial.translation(np.array([0.0, 0.0, -(p.bottle_height_m + p.cap_height_m)]))
+    T_obj_task = spatial.inverse(T_task_obj)
+
+    def grasp_in_obj(values):
+        return spatial.compose(T_obj_task, spatial.compose(tcp(values), common.GRASP_FROM_TCP))
+
+    def params(values):
+        return (values["finger_mu"], values["pad_radius"], values[grip_key], values[width_key],
+                values[support_mu_key], values["base_radius"])
+
+    def margin(values, wrench):
+        return load_sharing.grasp_support_margin(wrench, grasp_in_obj(values), np.eye(4), *params(values))
+
+    def rows(values, wrench, new_variable):
+        import casadi as ca
+
+        support = new_variable("base_wrench", 6, -ca.inf, ca.inf,
+                               [0.0, 0.0, p.f_z_n + p.bottle_mass_kg * 9.81, 0.0, 0.0, 0.0])
+        torsion = new_variable("pad1_torsion", 1, -ca.inf, ca.inf, 0.0)
+        split = load_sharing.grasp_support_constraints(wrench, support, torsion, grasp_in_obj(values), np.eye(4),
+                                                       *params(values))
+        return [("load split", ca.vertcat(*split), 0.0, ca.inf)]
+    return ChainJoint(label, constant_pose(T_task_obj), margin, symbolic=False, nlp_rows=rows)
 
 
 LIFTED_MASS = {"bottle": "bottle_mass", "tool": "tool_mass", "cap": "cap_mass"}
@@ -206,7 +250,7 @@ def physical_values(p: BottleParams) -> dict[str, float]:
         "f_z": p.f_z_n, "t_z": p.t_z_nm, "bottle_mass": p.bottle_mass_kg, "tool_mass": p.tool_mass_kg,
         "cap_mass": p.cap_mass_kg,
         "finger_mu": p.finger_mu, "palm_mu": p.palm_mu, "tool_mu": p.tool_mu,
-        "table_mu": p.table_mu, "mat_mu": p.mat_mu,
+        "table_mu": p.table_mu, "mat_mu": p.mat_mu, "vise_base_mu": p.vise_base_mu,
         "pad_radius": p.finger_pad_radius_m, "fingertip_radius": p.fingertip_radius_m,
         "palm_radius": p.palm_radius_m, "tool_radius": p.tool_tip_radius_m,
         "base_radius": p.bottle_radius_m, "grip": p.grip_force_n, "vise_grip": p.vise_grip_force_n,
@@ -218,7 +262,7 @@ def physical_values(p: BottleParams) -> dict[str, float]:
 
 PERTURBATION_KINDS = {
     "f_z": "WRENCH", "t_z": "WRENCH", "finger_mu": "FRICTION", "palm_mu": "FRICTION",
-    "tool_mu": "FRICTION", "table_mu": "FRICTION", "mat_mu": "FRICTION",
+    "tool_mu": "FRICTION", "table_mu": "FRICTION", "mat_mu": "FRICTION", "vise_base_mu": "FRICTION",
     "pad_radius": "RADIUS", "fingertip_radius": "RADIUS", "palm_radius": "RADIUS",
     "tool_radius": "RADIUS", "base_radius": "RADIUS", "grip": "GRIP_FORCE", "vise_grip": "GRIP_FORCE",
     "bottle_mass": "MASS", "tool_mass": "MASS", "cap_mass": "MASS",
@@ -302,7 +346,8 @@ def problem(*, arms: int = 1, mat: bool = True, bottle_on: str = "table", name: 
         objects=scene["objects"], initial=frozenset(initial), goal=frozenset({fact("cap_removed")}),
         actions=tuple(_actions(arm_names, surfaces)), semantics=semantics, tag_order=TAG_ORDER,
         description=f"bottle on {bottle_on}, table mu {params.table_mu}, {arms} arm(s), mat={mat}",
-        object_shapes=_object_shapes(params))
+        object_shapes=_object_shapes(params),
+        object_masses_kg={"bottle": params.bottle_mass_kg + params.cap_mass_kg, "tool": params.tool_mass_kg})
 
 
 def _object_shapes(p: BottleParams) -> dict:
@@ -356,6 +401,14 @@ def _on_table(table: Box, xy) -> bool:
     return bool(np.all(np.abs(np.asarray(xy) - table.T_world_box[:2, 3]) <= half))
 
 
+def _stands_on(state: State) -> str:
+    """The surface the bottle stands on in ``state`` ("table" if it is in the vise or held)."""
+    for f in state:
+        if f.predicate == "on" and f.args[0] == "bottle" and f.args[1] in SURFACE_TAG:
+            return f.args[1]
+    return "table"
+
+
 @dataclass(frozen=True, eq=False)
 class _Semantics:
     """Maps each ground action to its continuous choices, chains and keyframe constraints."""
@@ -370,7 +423,8 @@ class _Semantics:
         if act.name in TWISTS:
             arm, _, fixture = act.args
             chains = (replace(_twist_chain(act.name, arm, p, self.effort[arm]), driven_by=arm),
-                      replace(_fixture_chain(fixture, p, self.effort.get(fixture)), driven_by=arm, drive_sign=-1.0))
+                      replace(_fixture_chain(fixture, p, self.effort.get(fixture), _stands_on(state)), driven_by=arm,
+                              drive_sign=-1.0))
             params = (ContinuousParam("f_extra", 0.0, p.f_extra_max_n, 0.5 * p.f_extra_max_n, "N"),)
             if act.name != "tool_twist":   # the tool's grasp angle was chosen when it was picked
                 params += (ContinuousParam("grasp_yaw", -np.pi, np.pi, 0.0, "rad", affects_force=False),)

@@ -86,7 +86,16 @@ def grasp_joint(label: str, tcp_frame, mu_key: str, radius_key: str, grip_key: s
             return limit_surface.grasp_margin(wrench, values[mu_key], values[radius_key], values[grip_key])
         return two_pad.two_pad_margin(wrench, values[mu_key], values[radius_key], values[grip_key],
                                       values[width_key])
-    return ChainJoint(label, frame, margin)
+
+    def rows(values, wrench, new_variable):
+        """Smooth NLP form: the torsion split between the pads is a decision variable."""
+        import casadi as ca
+
+        torsion = new_variable("pad1_torsion", 1, -ca.inf, ca.inf, 0.0)
+        pads = two_pad.two_pad_constraints(wrench, torsion, values[mu_key], values[radius_key], values[grip_key],
+                                           values[width_key])
+        return [("pads", ca.vertcat(*pads), 0.0, ca.inf)]
+    return ChainJoint(label, frame, margin, nlp_rows=rows if model == "two_pad" else None)
 
 
 def push_joint(label: str, contact_frame, mu_key: str, radius_key: str) -> ChainJoint:
@@ -108,7 +117,7 @@ def robot_joint(arm: str, effort_limits_nm: np.ndarray, include_gravity: bool = 
                                    include_gravity=include_gravity)
         return torque.torque_margin(tau, effort_limits_nm)
     return ChainJoint(f"joint torques {arm}", lambda values: values[f"T_task_tcp:{arm}"], margin,
-                      needs_kinematics=True)
+                      needs_kinematics=True, contact=False)
 
 
 def rest_upright_on(ctx, obj: str, region, z_m: float, margin_m: float) -> None:

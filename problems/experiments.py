@@ -46,6 +46,7 @@ import numpy as np
 
 from lgp import robustness
 from lgp.batch import Progress, RunSpec, format_value
+from lgp.chains import frame_angle_values
 from lgp.errors import LgpError, ProblemError
 from lgp.planner import PlannerConfig, solve
 from lgp.robustness import ParamKind, PerturbationSizes
@@ -309,7 +310,9 @@ def _cost(chains, values: dict, kinds: Mapping[str, str], sizes: PerturbationSiz
             out.update(chain.margins(sampled, with_kinematics=False))
         return out
     resolved = {k: ParamKind[v] for k, v in kinds.items() if k in values}
-    return robustness.monte_carlo(margin_fn, values, resolved, sizes)
+    frames = frame_angle_values(chains)   # as the planner: every contact's frame is uncertain
+    resolved.update({k: ParamKind.FRAME_ANGLE for k in frames})
+    return robustness.monte_carlo(margin_fn, {**values, **frames}, resolved, sizes)
 
 
 def bottle_values(params, f_extra_n: float) -> dict:

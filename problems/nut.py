@@ -190,7 +190,7 @@ def wrist_joint(arm: str, tcp_frame, limit_key: str = "wrist_limit") -> ChainJoi
             return ca.vertcat(1.0 - m_z / lim, 1.0 + m_z / lim)
         m_z = np.asarray(wrench, dtype=float)[..., 5]
         return 1.0 - np.abs(m_z) / np.asarray(lim, dtype=float)
-    return ChainJoint(f"wrist joint {arm}", tcp_frame, margin)
+    return ChainJoint(f"wrist joint {arm}", tcp_frame, margin, contact=False)
 
 
 # ----------------------------------------------------------------------------- frames
@@ -329,7 +329,20 @@ def _beam_patch_joint(p: NutParams) -> ChainJoint:
         w = np.broadcast_to(wrench, batch + (6,)).reshape(-1, 6)
         n = np.broadcast_to(scaled, batch + (4,)).reshape(-1, 4)
         return friction_cone.contains(w, corners, 1.0, n, method="support").reshape(batch)
-    return ChainJoint("beam on table (friction cone)", constant_pose(patch_in_nut(p)), margin, symbolic=False)
+    def rows(values, wrench, new_variable):
+        """NLP form: corner friction forces as convex weights of each corner's generators."""
+        L = values["beam_length"]
+        forces = beam_model.corner_normal_forces(L, values["beam_mass"], values["weight_mass"],
+                                                 L / 2 + values["weight_position_m"], values["weight_footprint"], G,
+                                                 allow_overhang=True)
+        weights = new_variable("corner_weights", friction_cone.GENERATORS_PER_CORNER * len(corners), 0.0, 1.0,
+                               1.0 / friction_cone.GENERATORS_PER_CORNER)
+        equalities, _ = friction_cone.multiplier_constraints(wrench, corners, values["beam_mu"], forces, weights)
+        import casadi as ca
+
+        return [("friction balance", ca.vertcat(*equalities), 0.0, 0.0)]   # weights >= 0 by their bounds
+    return ChainJoint("beam on table (friction cone)", constant_pose(patch_in_nut(p)), margin, symbolic=False,
+                      nlp_rows=rows)
 
 
 def twist_chain(kind: str, arm: str, p: NutParams, effort: np.ndarray) -> Chain:
@@ -480,7 +493,9 @@ def problem(*, arms: int = 1, weights_kg=(0.5, 1.0, 2.0, 3.0, 4.5), nut_torque_n
         initial=frozenset(initial), goal=frozenset({fact("nut_twisted")}),
         actions=tuple(_actions(arm_names, weights)), semantics=semantics, tag_order=TAG_ORDER,
         description=f"nut torque {params.nut_torque_nm} N·m, {arms} arm(s), weights [{masses}] kg",
-        object_shapes=_object_shapes(params, scene))
+        object_shapes=_object_shapes(params, scene),
+        object_masses_kg={"spanner": params.spanner_mass_kg, "beam": params.beam_mass_kg,
+                          **{w: float(m) for w, m in zip(weights, params.weights_kg, strict=True)}})
 
 
 def _object_shapes(p: NutParams, scene: dict) -> dict:

@@ -68,3 +68,31 @@ def test_precheck_flips_at_the_closed_form_extra_force():
         assert check.feasible is feasible
         assert check.limiting_joint == "fixture: base"
         assert check.best_params["f_extra"] == pytest.approx(upper)
+
+
+def test_frame_angle_turns_the_joint_frame_as_a_rotated_frame_would():
+    """The Monte-Carlo's contact-frame perturbation equals the chain built with the joint frame
+    turned by the same rotation (scipy's rotation vector, an independent formula); robot joints
+    (contact=False) are not turned, and an unperturbed value leaves the wrench unchanged."""
+    from scipy.spatial.transform import Rotation
+
+    from lgp.chains import frame_angle_key, frame_angle_values
+
+    T = spatial.pose_from_rotation_translation(spatial.rotation_x(0.3), np.array([0.01, -0.02, 0.05]))
+    angles = np.array([0.04, -0.07, 0.02])
+    wrench = lambda v: np.array([1.0, -2.0, 30.0, 0.1, 0.2, -0.3])  # noqa: E731
+    joint = ChainJoint("pad", constant_pose(T), lambda v, w: w)
+    robot = ChainJoint("arm", constant_pose(T), lambda v, w: w, contact=False)
+    chain = Chain("c", wrench, (joint, robot))
+    turned = spatial.compose(T, spatial.pose_from_rotation_translation(Rotation.from_rotvec(angles).as_matrix(),
+                                                                       np.zeros(3)))
+    reference = Chain("c", wrench, (ChainJoint("pad", constant_pose(turned), lambda v, w: w),))
+    values = {frame_angle_key("pad"): angles, frame_angle_key("arm"): angles}
+    out = chain.joint_wrenches(values)
+    np.testing.assert_allclose(out["pad"], reference.joint_wrenches({})["pad"], atol=1e-12)
+    np.testing.assert_allclose(out["arm"], chain.joint_wrenches({})["arm"], atol=1e-12)
+    assert not np.allclose(out["pad"], chain.joint_wrenches({})["pad"])   # the perturbation acts
+    assert set(frame_angle_values([chain])) == {frame_angle_key("pad")}
+    batch = chain.joint_wrenches({frame_angle_key("pad"): np.stack([angles, np.zeros(3)])})["pad"]
+    np.testing.assert_allclose(batch[0], out["pad"], atol=1e-12)
+    np.testing.assert_allclose(batch[1], chain.joint_wrenches({})["pad"], atol=1e-12)

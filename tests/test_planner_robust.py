@@ -54,3 +54,20 @@ def test_nut_one_arm_picks_a_middle_weight():
     # heavier is harder to hold and lighter fixtures worse: both neighbours were solved and cost more
     solved = [r for r in result.records if r.outcome == "solved"]
     assert len(solved) >= 3 and all(r.cost >= result.cost for r in solved)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kw", [dict(bottle_on="mat", arms=1), dict(table_mu=0.6, arms=1)])
+def test_robust_nlp_minimises_the_surrogate_from_the_grid_choice(kw):
+    """Robust mode: IPOPT minimises the NLP cost (surrogate included) from the feasible seed,
+    which carries the robust grid's f_extra; the plan keeps the point with the lower Monte-Carlo
+    cost, so it is never worse than the grid's best."""
+    result = solve(bottle.problem(**kw), PlannerConfig(robust=True))
+    ref = result.refinement
+    assert result.found and ref is not None
+    assert ref.objective < ref.seed_objective
+    (key, grid_value), = ref.seed_params.items()
+    assert abs(ref.params[key] - grid_value) > 1e-6          # the NLP moved the force parameter
+    assert result.cost == pytest.approx(min(ref.cost, ref.seed_cost))
+    assert result.steps[int(key.rsplit("_s", 1)[1])].params["f_extra"] == pytest.approx(
+        ref.params[key] if ref.kept == "refined" else grid_value)

@@ -174,3 +174,21 @@ def test_rotation_from_angles_matches_scipy():
                         np.zeros((1, 3)), np.full((1, 3), 1e-10)])
     np.testing.assert_allclose(rb.rotation_from_angles(v), Rotation.from_rotvec(v).as_matrix(),
                                rtol=0, atol=1e-14)
+
+
+def test_streams_give_independent_samples_and_stream_zero_is_the_default():
+    """Stream k > 0 draws other samples for the same seed (independent actions of a plan),
+    stream 0 equals the call without one, and each stream is reproducible."""
+    sample_parameters = rb.sample_parameters
+    sizes = rb.PerturbationSizes(samples=2000)
+    nominal, kinds = {"mu": 0.5}, {"mu": rb.ParamKind.FRICTION}
+    base = sample_parameters(nominal, kinds, sizes)["mu"]
+    zero = sample_parameters(nominal, kinds, sizes, stream=0)["mu"]
+    one = sample_parameters(nominal, kinds, sizes, stream=1)["mu"]
+    two = sample_parameters(nominal, kinds, sizes, stream=2)["mu"]
+    np.testing.assert_array_equal(base, zero)
+    np.testing.assert_array_equal(one, sample_parameters(nominal, kinds, sizes, stream=1)["mu"])
+    for a, b in ((base, one), (one, two), (base, two)):
+        assert abs(np.corrcoef(a, b)[0, 1]) < 0.1   # 2000 samples: |r| of independent draws ~ 0.02
+    with pytest.raises(ProblemError, match="stream"):
+        sample_parameters(nominal, kinds, sizes, stream=-1)

@@ -308,7 +308,9 @@ class KeyframeNlp:
         return "\n".join(lines)
 
 
-FORCE_ANCHOR_WEIGHT = 1e-2
+AUX_PREFIX = "aux_"
+"""Name prefix of the auxiliary variables chain joints add (multipliers, splits): not plan parameters."""
+FORCE_ANCHOR_WEIGHT = 10.0
 """Weight of ``((f - f_precheck) / range)²`` that keeps a free force parameter near the
 pre-check's (most stable or most robust) choice unless the geometry needs otherwise."""
 
@@ -347,7 +349,7 @@ def build(problem: Problem, skeleton: Skeleton, functions: dict, force_choices: 
             nlp.cost += ca.sumsqr(q - last_q.get(arm, ca.DM(functions[arm].arm.q_home)))
             last_q[arm] = q
         chosen = force_choices.get(step, {})
-        all_symbolic = all(j.symbolic for c in sem.chains for j in c.joints)
+        all_symbolic = all(j.symbolic or j.nlp_rows is not None for c in sem.chains for j in c.joints)
         params = {}
         for p in sem.params:
             if p.name in chosen and not all_symbolic:
@@ -509,15 +511,27 @@ def _add_chain_constraints(nlp: KeyframeNlp, ctx: StepContext, sem, params: dict
     for chain in sem.chains:
         wrenches = chain.joint_wrenches(values)
         for joint in chain.joints:
-            if joint.symbolic and joint.label in wrenches:
-                margin = joint.margin(values, wrenches[joint.label])
+            if joint.label not in wrenches:
+                continue
+            tag = f"{chain.name}: {joint.label}"
+            if joint.nlp_rows is not None:   # smooth rows over auxiliary variables (splits, multipliers)
+                slug = "".join(ch if ch.isalnum() else "_" for ch in tag)
+
+                def new_variable(name, size, lower, upper, initial, slug=slug):
+                    return nlp.variable(f"{AUX_PREFIX}{slug}_{name}_s{ctx.step}", size, lower, upper, initial)
+                for name, expr, lower, upper in joint.nlp_rows(values, wrenches[joint.label], new_variable):
+                    nlp.add(ctx.step, ctx.action, f"{tag}: {name}", ca.vec(ca.SX(expr)), lower, upper)
+            if not joint.symbolic:
+                continue
+            margin = joint.margin(values, wrenches[joint.label])
+            if joint.nlp_rows is None:
                 # joint-torque rows are lazy: their Hessians (through g(q) and J(q)) are costly and
                 # they rarely bind; the final check covers every row
-                nlp.add(ctx.step, ctx.action, f"{chain.name}: {joint.label} margin", ca.vec(ca.SX(margin)),
-                        0.0, ca.inf, lazy=joint.needs_kinematics)
-                sigma = sigmas.get(f"{chain.name}: {joint.label}")
-                if sigma is not None and sigma > 0.0:
-                    nlp.cost += ca.sum1(ca.vec(robustness.surrogate_cost(margin, sigma)))
+                nlp.add(ctx.step, ctx.action, f"{tag} margin", ca.vec(ca.SX(margin)), 0.0, ca.inf,
+                        lazy=joint.needs_kinematics)
+            sigma = sigmas.get(tag)
+            if sigma is not None and sigma > 0.0:
+                nlp.cost += ca.sum1(ca.vec(robustness.surrogate_cost(margin, sigma)))
 
 
 def _add_collisions(nlp: KeyframeNlp, step: int, label: str, world, arm: str, prefix: str) -> None:
@@ -539,6 +553,10 @@ class KeyframeSolution:
     solve_time_s: float
     approaches: dict = field(default_factory=dict)
     """(step, arm, "pre" | "post") -> the pre-/post-contact configuration [rad]."""
+    seed_x: np.ndarray | None = None
+    """The step-wise seed the whole NLP started from when it was feasible (``refine``), else None."""
+    seed_objective: float = float("nan")
+    """The NLP's cost at ``seed_x`` (nan without one); ``objective`` is at or below it."""
 
 
 def variable_step(name: str) -> tuple[str, int]:
@@ -728,8 +746,27 @@ def _cost_function(nlp: KeyframeNlp) -> ca.Function:
     return ca.Function("cost", [nlp.x()], [nlp.cost])
 
 
+def _lazy_solve(nlp: KeyframeNlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline):
+    """(x, objective): the whole NLP from ``guess``, adding the lazy rows a solution comes close
+    to (``LAZY_ROUNDS`` re-solves at most, none begun past ``deadline``)."""
+    active: list[int] = _close_rows(lazy_f, guess, [])
+    for round_ in range(LAZY_ROUNDS + 1):
+        if round_ > 0 and deadline is not None and time.perf_counter() > deadline:
+            break
+        xv, objective = _solve_once(nlp, lazy_rows, active, guess, lbx, ubx)
+        xv = np.clip(xv, lbx, ubx)   # IPOPT may relax bounds by ~1e-8
+        if lazy_f is None:
+            break
+        close = _close_rows(lazy_f, xv, active)
+        if not close:
+            break
+        active += close
+        guess = xv
+    return xv, objective
+
+
 def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: float | None = None,
-          seed_collisions: bool = True) -> KeyframeSolution:
+          seed_collisions: bool = True, refine: bool = False) -> KeyframeSolution:
     """Solve with IPOPT from ``starts`` seeded initial guesses; keep the best feasible one.
 
     Every start is first improved step by step (``seed_by_steps``); start 0 begins at the
@@ -739,12 +776,17 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: float | No
     returned as it is; otherwise the whole NLP is solved from it. Arm-arm sphere pairs are
     added lazily: only the pairs a solution brings close are constrained. Past ``deadline``
     (a ``time.perf_counter()`` value) no further start or lazy round begins.
+
+    With ``refine`` (robust mode) a feasible step-wise point is only the start: the whole NLP
+    then minimises its cost (the robustness surrogate included) from it, and the result keeps
+    the refined point if it is feasible and cheaper (``seed_x``/``seed_objective`` record the start).
     """
     t0 = time.perf_counter()
     lbx, ubx, x0 = nlp.bounds()
     lazy_rows, lazy_f = _lazy_rows(nlp)
     rng = np.random.default_rng(seed)
     best = None
+    seed_x, seed_objective = None, float("nan")
     attempt = 0
     for attempt in range(starts):
         if attempt > 0 and deadline is not None and time.perf_counter() > deadline:
@@ -753,21 +795,17 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: float | No
         guess = seed_by_steps(nlp, guess, warm_start=attempt == 0, seed=seed + attempt, collisions=seed_collisions)
         if not nlp.violations(guess):  # the step-wise solution already satisfies everything
             best = (True, -float(_cost_function(nlp)(guess)), guess, [])
+            if refine:
+                seed_x, seed_objective = guess, -best[1]
+                try:
+                    xv, objective = _lazy_solve(nlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline)
+                    if not nlp.violations(xv) and objective < seed_objective:
+                        best = (True, -objective, xv, [])
+                except RuntimeError as err:  # the seed stays the answer
+                    log.info("refining the feasible seed failed: %s", err)
             break
-        active: list[int] = _close_rows(lazy_f, guess, [])
         try:
-            for round_ in range(LAZY_ROUNDS + 1):
-                if round_ > 0 and deadline is not None and time.perf_counter() > deadline:
-                    break
-                xv, objective = _solve_once(nlp, lazy_rows, active, guess, lbx, ubx)
-                xv = np.clip(xv, lbx, ubx)   # IPOPT may relax bounds by ~1e-8
-                if lazy_f is None:
-                    break
-                close = _close_rows(lazy_f, xv, active)
-                if not close:
-                    break
-                active += close
-                guess = xv
+            xv, objective = _lazy_solve(nlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline)
         except RuntimeError as err:  # IPOPT evaluation errors are recorded, not raised
             log.info("IPOPT start %d failed: %s", attempt, err)
             continue
@@ -782,6 +820,15 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: float | No
                                 configurations={}, params={}, starts=starts,
                                 solve_time_s=time.perf_counter() - t0)
     feasible, neg_f, xv, violations = best
+    return solution_at(nlp, xv, -neg_f, tuple(violations), feasible, attempt + 1, time.perf_counter() - t0,
+                       seed_x, seed_objective)
+
+
+def solution_at(nlp: KeyframeNlp, xv: np.ndarray, objective: float | None = None, violations: tuple = (),
+                success: bool = True, starts: int = 0, solve_time_s: float = 0.0, seed_x=None,
+                seed_objective: float = float("nan")) -> KeyframeSolution:
+    """The solution record of the NLP point ``xv``: its configurations, approach configurations
+    and parameters split out by variable name (``objective`` defaults to the NLP's cost there)."""
     configurations, params, i = {}, {}, 0
     for name, sym, *_ in nlp.variables:
         n = sym.numel()
@@ -790,5 +837,7 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: float | No
     for step, arm, var in nlp.keyframes:
         configurations[(step, arm)] = np.asarray(params.pop(var))
     approaches = {(step, arm, kind): np.asarray(params.pop(var)) for step, arm, kind, var in nlp.approaches}
-    return KeyframeSolution(feasible, xv, -neg_f, tuple(violations), configurations, params,
-                            attempt + 1, time.perf_counter() - t0, approaches)
+    if objective is None:
+        objective = float(_cost_function(nlp)(xv))
+    return KeyframeSolution(success, xv, objective, violations, configurations, params, starts, solve_time_s,
+                            approaches, seed_x, seed_objective)
