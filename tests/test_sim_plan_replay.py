@@ -1,0 +1,161 @@
+"""MuJoCo replay of planned bottle plans (lgp.sim.plan_scene, lgp.sim.plan_replay).
+
+The GT+SF(M) plan (bottle on the mat, one arm grasp-twisting the cap) must pass; planted faults
+must fail with the right failure named: a low-friction mat (base slip), a pull instead of a
+push, a grip far too weak (grasp slip). The mat's friction at which the simulated base starts
+to slip is compared with the limit surface's ``t_z = 0.6 r μ N``.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from lgp.errors import ModelError
+from lgp.planner import PlannerConfig, solve
+from lgp.sim.plan_replay import ENGINE, MujocoReplay, StepReport, plan_physical, replay_plan_mujoco
+from lgp.sim.plan_scene import build_plan_scene
+from problems import bottle
+from robots.panda import example_robot_data_share, panda_urdf_path
+
+THRESHOLD_BRACKET = 0.1   # [-] the base holds at (1 + this) μ*, slips at (1 - this) μ*
+BASE_RADIUS_M = 0.04
+K_OVER_R = 0.6
+
+
+def _replay(problem, plan, **kwargs) -> MujocoReplay:
+    return replay_plan_mujoco(problem, plan, panda_urdf_path(), example_robot_data_share(), **kwargs)
+
+
+@pytest.fixture(scope="module")
+def mat_case():
+    problem = bottle.problem(bottle_on="mat", arms=1)
+    plan = solve(problem, PlannerConfig(replay=False))
+    assert plan.found and plan.strategy == "GT+SF(M)"
+    return problem, plan, _replay(problem, plan)
+
+
+def _twist_step(report: MujocoReplay) -> StepReport:
+    return next(s for s in report.steps if s.kind == "twist")
+
+
+def test_gt_sf_mat_plan_passes(mat_case):
+    problem, plan, report = mat_case
+    assert report.engine == ENGINE == "mujoco"
+    assert report.passed, report.first_failure
+    assert report.first_failure is None
+    assert [s.step for s in report.steps] == list(range(len(plan.steps)))
+    assert [s.action for s in report.steps] == [s.action for s in plan.steps]
+    assert all(s.passed and not s.failure for s in report.steps)
+    twist = _twist_step(report)
+    assert twist.base_slip_m < 0.002 and twist.base_rotation_rad < math.radians(2.0)
+    assert twist.grasp_slip_m < 0.002
+    assert twist.cap_turn_rad >= 0.8 * twist.cap_turn_commanded_rad > 0
+    # the push reached the base as planned; the cap passed on the planned twist
+    assert twist.base_normal_force_n == pytest.approx(twist.planned_base_normal_force_n, rel=0.1)
+    assert twist.twist_torque_nm == pytest.approx(twist.planned_twist_torque_nm, rel=0.05)
+    lift = report.steps[-1]
+    assert lift.kind == "lift" and lift.lifted_m > 0.04
+    assert report.sim_time_s > 0 and report.wall_time_s > 0
+
+
+def test_report_records_are_frozen(mat_case):
+    _, _, report = mat_case
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        report.passed = False
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        report.steps[0].passed = False
+
+
+def test_low_friction_mat_fails_with_the_base_slip_named(mat_case):
+    problem, plan, _ = mat_case
+    report = _replay(problem, plan, physical_overrides={"mat_mu": 0.2})
+    assert not report.passed
+    failure = report.first_failure
+    assert failure.what == "fixtured object slipped" and failure.bodies == ("bottle",)
+    assert plan.steps[failure.step].action.startswith("grasp_twist")
+    assert failure.numbers["rotation_deg"] > 2.0
+    assert "fixtured object slipped" in str(failure)
+
+
+def test_base_slips_where_the_limit_surface_says(mat_case):
+    """μ* = t_z / (0.6 r N) with N the simulated base normal force: the base holds above, slips below."""
+    problem, plan, report = mat_case
+    twist = _twist_step(report)
+    mu_star = twist.planned_twist_torque_nm / (K_OVER_R * BASE_RADIUS_M * twist.base_normal_force_n)
+    below = _replay(problem, plan, physical_overrides={"mat_mu": (1 - THRESHOLD_BRACKET) * mu_star})
+    above = _replay(problem, plan, physical_overrides={"mat_mu": (1 + THRESHOLD_BRACKET) * mu_star})
+    assert below.first_failure is not None and below.first_failure.what == "fixtured object slipped"
+    assert above.passed, above.first_failure
+
+
+def _pulling(plan):
+    """The plan with every twist's push turned into a pull (the wrench's TCP z flipped)."""
+    flip = np.array([1.0, 1.0, -1.0, 1.0, 1.0, 1.0])
+    steps = tuple(dataclasses.replace(s, wrenches={k: (np.asarray(w) * flip if k.startswith("twist") else w)
+                                                  for k, w in s.wrenches.items()}) for s in plan.steps)
+    return dataclasses.replace(plan, steps=steps)
+
+
+def test_a_pull_instead_of_a_push_cannot_pass(mat_case):
+    problem, plan, _ = mat_case
+    report = _replay(problem, _pulling(plan))
+    assert not report.passed
+    twist = _twist_step(report)
+    assert not twist.passed
+    assert report.first_failure.step == twist.step
+    assert twist.base_normal_force_n < 1.0          # the bottle left the mat
+    assert any("base on mat" in s for s in twist.separated)
+
+
+def test_a_weak_grip_slips_the_grasp(mat_case):
+    problem, plan, _ = mat_case
+    report = _replay(problem, plan, physical_overrides={"grip": 10.0})
+    assert report.first_failure is not None
+    assert report.first_failure.what == "grasp slipped"
+    assert report.first_failure.bodies == ("arm0", "bottle/cap")
+    assert report.first_failure.numbers["translation_m"] > 0.002
+
+
+def test_missing_physical_value_and_missing_paths_raise(mat_case):
+    problem, plan, _ = mat_case
+    physical = plan_physical(problem, plan)
+    del physical["bottle_mass"]
+    with pytest.raises(ModelError, match="bottle_mass"):
+        build_plan_scene(problem, physical, panda_urdf_path(), example_robot_data_share())
+    with pytest.raises(ModelError, match="paths"):
+        _replay(problem, dataclasses.replace(plan, paths=(), trajectories=()))
+
+
+@pytest.mark.slow
+def test_palm_twist_plan_passes():
+    problem = bottle.problem(bottle_on="mat", arms=1)
+    plan = solve(problem, PlannerConfig(replay=False, forbid=frozenset({"GT"})))
+    assert plan.found and plan.strategy.startswith("PT")
+    report = _replay(problem, plan)
+    assert report.passed, report.first_failure
+    twist = _twist_step(report)
+    assert twist.base_normal_force_n == pytest.approx(twist.planned_base_normal_force_n, rel=0.1)
+    assert not twist.separated
+
+
+@pytest.mark.slow
+def test_table_plan_passes_and_half_the_friction_slips():
+    problem = bottle.problem(table_mu=0.6, arms=1)
+    plan = solve(problem, PlannerConfig(replay=False))
+    assert plan.found and plan.strategy == "GT+SF(T)"
+    assert _replay(problem, plan).passed
+    report = _replay(problem, plan, physical_overrides={"table_mu": 0.3})
+    assert report.first_failure is not None and report.first_failure.what == "fixtured object slipped"
+
+
+@pytest.mark.slow
+def test_two_arm_robot_fixture_plan_passes():
+    problem = bottle.problem(arms=2)
+    plan = solve(problem, PlannerConfig(replay=False))
+    assert plan.found and "RF" in plan.strategy
+    report = _replay(problem, plan)
+    assert report.passed, report.first_failure
+    twist = _twist_step(report)
+    assert twist.base_slip_m < 0.002 and twist.grasp_slip_m < 0.002
