@@ -359,13 +359,14 @@ def bottle_sweep(forces_n: Sequence[float] = FORCES_N, sizes: PerturbationSizes 
 def nut_sweep(masses_kg: Sequence[float] = MASSES_KG, positions: int = WEIGHT_POSITIONS,
               sizes: PerturbationSizes | None = None) -> list[dict]:
     """Per weight mass: cost of the grasp lifting it (pick chain) and of the weight fixture
-    holding the beam against the default nut torque (FN), median over ``positions`` evenly
-    spaced weight positions along the beam. Joint torques are excluded."""
+    holding the beam against the default nut torque with the spanner (SP: at the default 2 N·m
+    the fingers' couple slips), median over ``positions`` evenly spaced weight positions along
+    the beam. Joint torques are excluded."""
     from problems import nut
 
     sizes = sizes or PerturbationSizes()
     p = nut.NutParams()
-    fixture = nut.fixture_chain("finger_twist_nut", "weight", p, None)
+    fixture = nut.fixture_chain("spanner_twist", "weight", p, None)
     rows = []
     for m in masses_kg:
         lo, hi = nut.weight_position_bounds(p, float(m))

@@ -41,11 +41,13 @@ def test_same_seed_same_plan():
 
 @pytest.mark.slow
 def test_nut_one_arm_picks_a_middle_weight():
+    """Spanner at 1.5 N·m, one arm: blocks under 2 kg cannot pin the beam, the 4.5 kg block is
+    brittle to lift (its pick margin 0.22), so the robust plan takes a middle one (Fig. 5 right)."""
     from problems import nut
 
-    problem = nut.problem(arms=1)
+    problem = nut.problem(arms=1, nut_torque_nm=1.5)
     result = solve(problem, ROBUST)
-    assert result.found and result.strategy == "FN+WF"
+    assert result.found and result.strategy == "SP+WF"
     chosen = next(a for a in (s.action for s in result.steps) if a.startswith("weight_fixture"))
     masses = sorted(nut.NutParams().weights_kg)
     weight = chosen.split(", ")[1]
