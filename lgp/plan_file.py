@@ -1,0 +1,228 @@
+"""The plan file: a versioned, self-describing JSON document of a plan a robot stack can run.
+
+``plan_document(problem, result, config)`` builds it, ``save_plan`` writes it atomically,
+``load_plan`` reads one back and checks it against the JSON Schema shipped with the package
+(``lgp/schemas/plan.schema.json``); ``save_document`` writes a loaded document again byte for
+byte (keys sorted, two-space indent).
+
+Conventions (also stated in every file under ``"conventions"``): SI units (m, rad, s, N, N·m,
+kg); world frame z up with the table top at z = 0; poses ``T_a_b`` are 4x4 homogeneous matrices
+(row lists) of frame b in frame a; wrenches are ``[fx, fy, fz, mx, my, mz]`` in the frame of the
+chain joint that names them; joint vectors follow each arm's ``joint_names``; a finger width is
+the distance between the two fingers [m].
+
+Per step the document carries what a controller needs: for a move the timed joint trajectory
+(``t_s``, ``q_rad``, ``qd_rad_s`` of the moving arm, its finger width); for a forceful action
+the Cartesian impedance segment (stiffness, damping, the planned wrench at the TCP, the target
+offset ``w / K`` that produces it, ramp and hold durations); for a grasp or release the gripper
+command (width, force).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.metadata
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from lgp.errors import LgpError
+from lgp.mechanics.impedance import DEFAULT_KP_ROTATION, DEFAULT_KP_TRANSLATION, damping_from_stiffness
+from lgp.types import Box
+
+SCHEMA_NAME = "lgp-plan"
+SCHEMA_VERSION = "1.0"
+SCHEMA_PATH = Path(__file__).parent / "schemas" / "plan.schema.json"
+CONVENTIONS = {
+    "units": {"length": "m", "angle": "rad", "time": "s", "force": "N", "torque": "N·m", "mass": "kg"},
+    "world": "z up, table top at z = 0",
+    "poses": "T_a_b: 4x4 homogeneous matrix (list of rows) of frame b in frame a",
+    "wrenches": "[fx, fy, fz, mx, my, mz] in the frame of the chain joint that names them",
+    "joints": "joint vectors follow the arm's joint_names; finger width is the gap between the fingers",
+}
+FORCEFUL_KINDS = ("twist",)
+"""Action-name fragments of the forceful actions executed by the impedance controller."""
+RAMP_S, HOLD_S = 0.3, 0.8
+"""Impedance segment: the target offset ramps in over RAMP_S and holds for HOLD_S [s]."""
+
+
+class PlanFileError(LgpError):
+    """A plan file that cannot be read, or does not match the schema."""
+
+
+def _clean(value):
+    """JSON-ready: arrays to lists, non-finite floats to strings, tuples to lists."""
+    if isinstance(value, np.ndarray):
+        return _clean(value.tolist())
+    if isinstance(value, np.generic):
+        return _clean(value.item())
+    if isinstance(value, float):
+        return value if math.isfinite(value) else str(value)
+    if isinstance(value, dict):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple | frozenset | set):
+        items = sorted(value) if isinstance(value, frozenset | set) else value
+        return [_clean(v) for v in items]
+    return value
+
+
+def _arm_record(arm) -> dict:
+    model = arm.model
+    data = model.createData()
+    pin.forwardKinematics(model, data, np.zeros(model.nq))
+    pin.updateFramePlacements(model, data)
+    base = next((f.name for f in model.frames if f.name.endswith("link0")), model.frames[1].name)
+    return {"name": arm.name, "joint_names": [n for n in model.names[1:]], "tcp_frame": arm.tcp_frame,
+            "T_world_base": data.oMf[model.getFrameId(base)].homogeneous, "q_home_rad": arm.q_home,
+            "grip_force_n": arm.grip_force_n, "effort_limits_nm": model.effortLimit,
+            "velocity_limits_rad_s": model.velocityLimit}
+
+
+def _problem_record(problem) -> dict:
+    params = getattr(problem.semantics, "params", None)
+    domain = dataclasses.asdict(params) if dataclasses.is_dataclass(params) else {}
+    return {"name": problem.name, "description": problem.description, "parameters": domain,
+            "objects": {k: np.asarray(v) for k, v in problem.objects.items()},
+            "object_shapes": {k: [_shape_record(shape) for shape in shapes]
+                              for k, shapes in problem.object_shapes.items()},
+            "object_masses_kg": dict(problem.object_masses_kg),
+            "boxes": [_shape_record(b) for b in problem.boxes],
+            "cylinders": [_shape_record(c) for c in problem.cylinders]}
+
+
+def _shape_record(shape) -> dict:
+    """A box (``T`` of its centre, ``size_m`` edge lengths) or an upright cylinder (``T`` of its
+    centre, ``radius_m``, ``height_m``), in the frame it is given in (world or the object's)."""
+    if isinstance(shape, Box):
+        return {"name": shape.name, "kind": "box", "T": shape.T_world_box, "size_m": shape.size_m}
+    return {"name": shape.name, "kind": "cylinder", "T": shape.T_world_cylinder, "radius_m": shape.radius_m,
+            "height_m": shape.height_m}
+
+
+def _config_record(config) -> dict:
+    out = {}
+    for f in dataclasses.fields(config):
+        value = getattr(config, f.name)
+        out[f.name] = dataclasses.asdict(value) if dataclasses.is_dataclass(value) else value
+    return out
+
+
+def _impedance_segment(step, arm: str) -> dict | None:
+    wrench = step.wrenches.get(f"twist {arm}: joint torques {arm}")
+    if wrench is None:
+        return None
+    stiffness = np.array([DEFAULT_KP_TRANSLATION] * 3 + [DEFAULT_KP_ROTATION] * 3)
+    return {"kind": "cartesian_impedance", "arm": arm, "frame": "tcp", "stiffness": stiffness,
+            "damping": damping_from_stiffness(stiffness), "wrench_tcp": np.asarray(wrench),
+            "target_offset_tcp": np.asarray(wrench) / stiffness, "ramp_s": RAMP_S, "hold_s": HOLD_S,
+            "duration_s": RAMP_S + HOLD_S}
+
+
+def _step_records(problem, result) -> list[dict]:
+    by_step = {seg.step: (seg, traj) for seg, traj in zip(result.paths, result.trajectories, strict=False)}
+    labels = {a.label: a for a in problem.actions}
+    out = []
+    for step in result.steps:
+        act = labels.get(step.action)
+        arm = act.args[0] if act is not None and act.args else None
+        record = {"index": step.index, "action": step.action, "params": step.params,
+                  "configurations_rad": step.configurations, "object_poses": step.object_poses,
+                  "margins": step.margins, "wrenches": step.wrenches, "probability": step.probability,
+                  "cost": step.cost, "trajectory": None, "controller": None, "gripper": None}
+        if step.index in by_step:
+            segment, trajectory = by_step[step.index]
+            record["trajectory"] = None if trajectory is None else {
+                "arm": segment.arm, "t_s": trajectory.t_s, "q_rad": trajectory.q, "qd_rad_s": trajectory.qd,
+                "finger_width_m": 2.0 * segment.opening_m, "duration_s": trajectory.duration_s}
+        if act is not None and any(k in act.name for k in FORCEFUL_KINDS):
+            record["controller"] = _impedance_segment(step, arm)
+        if act is not None and act.name in ("pick", "robot_fixture", "grasp_twist", "place"):
+            grip = problem.arm(arm).grip_force_n
+            record["gripper"] = ({"arm": arm, "command": "open", "width_m": 0.08, "force_n": 0.0}
+                                 if act.name == "place" else {"arm": arm, "command": "grasp", "force_n": grip})
+        out.append(record)
+    return out
+
+
+def plan_document(problem, result, config) -> dict:
+    """The plan file's document (JSON types only) of ``result`` for ``problem`` under ``config``."""
+    try:
+        version = importlib.metadata.version("lgp-forceful")
+    except importlib.metadata.PackageNotFoundError:
+        version = "unknown"
+    verification = result.verification
+    replay = result.replay
+    doc = {
+        "schema": SCHEMA_NAME, "schema_version": SCHEMA_VERSION, "package_version": version,
+        "conventions": CONVENTIONS, "problem": _problem_record(problem),
+        "arms": [_arm_record(a) for a in problem.arms], "planner": _config_record(config),
+        "found": result.found, "strategy": result.strategy, "reason": result.reason, "cost": result.cost,
+        "probability": result.probability, "motion_duration_s": result.motion_duration_s,
+        "verification": None if verification is None else {
+            "passed": verification.passed, "failures": list(verification.failures), "checks": verification.checks,
+            "min_clearance_m": verification.min_clearance_m},
+        "replay": None if replay is None else {
+            "engine": replay.engine, "status": replay.status, "passed": replay.passed, "reason": replay.reason,
+            "steps": [] if replay.report is None else [dataclasses.asdict(s) for s in replay.report.steps]},
+        "steps": _step_records(problem, result),
+        "skeletons": [{"strategy": r.strategy, "actions": list(r.actions), "outcome": r.outcome,
+                       "reason": r.reason, "cost": r.cost, "probability": r.probability, "time_s": r.time_s}
+                      for r in result.records],
+        "times_s": result.times_s,
+    }
+    return _clean(doc)
+
+
+def _schema() -> dict:
+    return json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))
+
+
+def validate_document(doc: dict) -> None:
+    """Raise PlanFileError naming the first place where ``doc`` breaks the plan schema."""
+    import jsonschema
+
+    try:
+        jsonschema.validate(doc, _schema())
+    except jsonschema.ValidationError as err:
+        where = "/".join(str(p) for p in err.absolute_path) or "(top level)"
+        raise PlanFileError(f"plan file does not match schema {SCHEMA_VERSION} at {where}: {err.message}") from None
+
+
+def save_document(path: str | Path, doc: dict) -> Path:
+    """Write ``doc`` to ``path`` atomically (sorted keys, two-space indent, UTF-8)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(json.dumps(doc, indent=2, sort_keys=True, ensure_ascii=False) + "\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def save_plan(path: str | Path, problem, result, config) -> Path:
+    """Build, check against the schema and write the plan file of ``result``."""
+    doc = plan_document(problem, result, config)
+    validate_document(doc)
+    return save_document(path, doc)
+
+
+def load_plan(path: str | Path) -> dict:
+    """Read a plan file and check it against the schema (PlanFileError with the reason if not)."""
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise PlanFileError(f"cannot read plan file {path}: {err}") from None
+    if not isinstance(doc, dict) or doc.get("schema") != SCHEMA_NAME:
+        raise PlanFileError(f"{path} is not an {SCHEMA_NAME} file (no \"schema\": \"{SCHEMA_NAME}\")")
+    validate_document(doc)
+    return doc
