@@ -15,7 +15,7 @@ import time
 
 from lgp.planner import PlannerConfig, solve
 from lgp.sim.plan_replay import replay_plan_mujoco
-from problems import bottle
+from problems import bottle, nut
 from robots.panda import example_robot_data_share, panda_urdf_path
 
 SCENARIOS = {
@@ -23,6 +23,17 @@ SCENARIOS = {
     "PT+SF(M) bottle on mat, GT forbidden": (lambda: bottle.problem(bottle_on="mat", arms=1),
                                              PlannerConfig(replay=False, forbid=frozenset({"GT"}))),
     "GT+SF(T) table mu 0.6": (lambda: bottle.problem(table_mu=0.6, arms=1), PlannerConfig(replay=False)),
+    "GT+RF two arms": (lambda: bottle.problem(arms=2), PlannerConfig(replay=False)),
+    "GT+VF table mu 0.2, no mat": (lambda: bottle.problem(table_mu=0.2, arms=1, mat=False),
+                                   PlannerConfig(replay=False)),
+    "FT+SF(M) finger mu 1.0": (lambda: bottle.problem(bottle_on="mat", arms=1, finger_mu=1.0),
+                               PlannerConfig(replay=False, forbid=frozenset({"GT", "PT"}))),
+    "TT+SF(M) GT, PT, FT forbidden": (lambda: bottle.problem(bottle_on="mat", arms=1),
+                                      PlannerConfig(replay=False, forbid=frozenset({"GT", "PT", "FT"}))),
+    "FN+RF nut 0.5 N·m": (lambda: nut.problem(arms=2, nut_torque_nm=0.5), PlannerConfig(replay=False)),
+    "FN+WF nut 0.5 N·m": (lambda: nut.problem(arms=1, nut_torque_nm=0.5), PlannerConfig(replay=False)),
+    "SP+RF nut 2 N·m": (lambda: nut.problem(arms=2, nut_torque_nm=2.0), PlannerConfig(replay=False)),
+    "SP+WF nut 2 N·m": (lambda: nut.problem(arms=1, nut_torque_nm=2.0), PlannerConfig(replay=False)),
 }
 TARGET_S = 0.5
 

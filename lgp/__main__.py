@@ -1,15 +1,17 @@
 """Command line: ``python -m lgp solve bottle|nut|FILE.toml [options]``, ``python -m lgp batch
 EXPERIMENT.toml [--workers N] [--scheduler ADDRESS]``, ``python -m lgp sweep robustness`` and
-``python -m lgp plot``.
+``python -m lgp plot`` and ``python -m lgp validate-robustness``.
 
 Prints a readable summary (strategy, steps, cost, Pr, times, why other strategies failed) and,
-with ``--out DIR``, writes the plan as JSON and a PNG of its keyframes.
+with ``--out DIR``, writes the plan as JSON and a PNG of its keyframes. ``solve`` simulates every
+candidate plan in MuJoCo unless ``--no-replay``; exit codes: 0 a plan that passed the replay (or
+was not replayed on request), 1 no plan, 2 bad input, 3 a plan the simulation could not replay
+(an action it does not model yet).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import math
 import signal
@@ -21,6 +23,9 @@ import numpy as np
 
 from lgp.errors import LgpError
 from lgp.planner import PlannerConfig, PlanResult, solve
+
+EXIT_NOT_REPLAYED = 3
+"""Exit code of ``solve`` when the returned plan could not be simulated (not modelled)."""
 
 
 def _problem(args):
@@ -64,7 +69,7 @@ def _summary(result: PlanResult) -> str:
                      f"clearance {v.min_clearance_m * 1000:.1f} mm)")
         lines += [f"  {failure}" for failure in v.failures]
     if result.trajectories:
-        lines.append(f"moves timed within the joint velocity, acceleration and (empty-arm) torque limits: "
+        lines.append(f"moves timed within the joint velocity, acceleration and torque limits (carried loads included): "
                      f"{result.motion_duration_s:.2f} s of motion in {len(result.trajectories)} moves"
                      + "".join(f"\n  timing failed: {f}" for f in result.timing_failures))
     if result.replay is not None:
@@ -83,61 +88,31 @@ def _summary(result: PlanResult) -> str:
     return "\n".join(lines)
 
 
-def _replay_summary(replay) -> str:
-    lines = ["replay " + ("passed" if replay.passed else f"FAILED: {replay.first_violation}")]
-    for s in replay.steps:
-        if s.kind == "move":
-            lines.append(f"  {s.step + 1}. {s.action}: tracking error {s.max_tracking_error_rad * 1000:.1f} mrad")
-        elif s.kind == "forceful":
-            worst = min(s.min_margins.items(), key=lambda kv: kv[1]) if s.min_margins else ("-", float("nan"))
-            lines.append(f"  {s.step + 1}. {s.action}: wrench {'reached' if s.wrench_reached_ok else 'NOT reached'}, "
-                         f"max torque {s.max_torque_ratio:.2f} x limit, smallest margin {worst[1]:.3f} ({worst[0]})")
+def _replay_summary(check) -> str:
+    if check.status == "not_modelled":
+        return f"MuJoCo replay NOT RUN: {check.reason}"
+    report = check.report
+    head = "MuJoCo replay " + ("passed" if check.passed else f"FAILED: {check.reason}")
+    lines = [head + f" ({report.sim_time_s:.1f} s simulated in {report.wall_time_s:.2f} s)"]
+    for s in report.steps:
+        numbers = [(f"base slip {s.base_slip_m * 1000:.1f} mm / {math.degrees(s.base_rotation_rad):.1f} deg"
+                    if math.isfinite(s.base_slip_m) else ""),
+                   (f"grasp slip {s.grasp_slip_m * 1000:.1f} mm" if math.isfinite(s.grasp_slip_m) else ""),
+                   (f"cap turned {math.degrees(s.cap_turn_rad):.1f} of {math.degrees(s.cap_turn_commanded_rad):.0f} deg"
+                    if math.isfinite(s.cap_turn_rad) else ""),
+                   f"peak torque {s.peak_torque_ratio:.2f} x limit"]
+        lines.append(f"  {s.step + 1}. {s.action}: {'ok' if s.passed else 'FAILED ' + s.failure}; "
+                     + ", ".join(n for n in numbers if n))
     return "\n".join(lines)
 
 
-def _to_json(result: PlanResult) -> dict:
-    def clean(v):
-        if isinstance(v, np.ndarray):
-            return v.tolist()
-        if isinstance(v, float) and not math.isfinite(v):
-            return str(v)
-        return v
-    return {
-        "found": result.found, "strategy": result.strategy, "cost": clean(result.cost),
-        "probability": result.probability, "times_s": result.times_s,
-        "steps": [{"action": s.action, "params": {k: clean(np.asarray(v)) for k, v in s.params.items()},
-                   "configurations_rad": {a: clean(q) for a, q in s.configurations.items()},
-                   "object_poses": {k: clean(T) for k, T in s.object_poses.items()},
-                   "margins": s.margins, "wrenches_n_nm": {k: clean(w) for k, w in s.wrenches.items()},
-                   "probability": s.probability, "cost": clean(s.cost)}
-                  for s in result.steps],
-        "replay": None if result.replay is None else {
-            "passed": result.replay.passed, "first_violation": result.replay.first_violation,
-            "steps": [{"step": s.step, "action": s.action, "kind": s.kind, "duration_s": s.duration_s,
-                       "max_tracking_error_rad": s.max_tracking_error_rad,
-                       "wrench_planned": clean(s.wrench_planned) if s.wrench_planned is not None else None,
-                       "wrench_reached": clean(s.wrench_reached) if s.wrench_reached is not None else None,
-                       "wrench_reached_ok": s.wrench_reached_ok, "min_margins": s.min_margins,
-                       "max_torque_ratio": s.max_torque_ratio, "first_violation": s.first_violation}
-                      for s in result.replay.steps]},
-        "skeletons": [{"strategy": r.strategy, "actions": list(r.actions), "outcome": r.outcome,
-                       "reason": r.reason, "cost": clean(r.cost), "time_s": r.time_s} for r in result.records],
-    }
-
-
-def _json_default(value):
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"cannot write {type(value).__name__} to JSON")
-
-
-def _write(out: Path, problem, result: PlanResult) -> None:
+def _write(out: Path, problem, result: PlanResult, config: PlannerConfig) -> list[Path]:
+    """Write plan.json (``lgp.plan_file``) and, if the plan has keyframes, keyframes.png; the
+    files written."""
+    from lgp.plan_file import save_plan
     from robots.draw import draw_keyframes
 
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "plan.json").write_text(json.dumps(_to_json(result), indent=2, default=_json_default))
+    written = [save_plan(out / "plan.json", problem, result, config)]
     current = {arm.name: arm.q_home for arm in problem.arms}
     keyframes, titles, objects = [], [], []
     for step in result.steps:
@@ -151,6 +126,8 @@ def _write(out: Path, problem, result: PlanResult) -> None:
     if keyframes:
         draw_keyframes(problem.arms, keyframes, problem.boxes, problem.cylinders, out / "keyframes.png", titles,
                        panel_objects=objects)
+        written.append(out / "keyframes.png")
+    return written
 
 
 # ----------------------------------------------------------------------------- batch, sweep, plot
@@ -212,6 +189,31 @@ def _plot(args) -> int:
     return 0 if wrote else 1
 
 
+def _validate_robustness(args) -> int:
+    from lgp.robustness import PerturbationSizes
+    from problems import experiments, validation
+
+    sizes = PerturbationSizes(samples=args.samples, seed=args.seed)
+    total = sum(len(s.extra_forces_n) for s in validation.SERIES)
+    done = []
+
+    def progress(point):
+        done.append(point)
+        simulated = ("not simulated" if not math.isfinite(point.simulated_success)
+                     else f"simulated {point.simulated_success:.2f} of {point.samples}")
+        print(f"[{len(done)}/{total}] {point.series}, extra {point.extra_force_n:g} N: predicted Pr "
+              f"{point.predicted_pr:.2f}, {simulated} ({point.wall_s:.0f} s){' ' + point.note if point.note else ''}",
+              flush=True)
+    points = validation.validate(sizes, progress=progress)
+    experiments.write_table(args.out, validation.rows(points), validation.COLUMNS)
+    args.figure.parent.mkdir(parents=True, exist_ok=True)
+    validation.plot(points, args.figure)
+    simulated = sum(math.isfinite(p.simulated_success) for p in points)
+    print(f"Spearman rho {validation.spearman(points):.3f} over {simulated} simulated points; "
+          f"wrote {args.out} and {args.figure}")
+    return 0
+
+
 def _add_experiment_commands(sub) -> None:
     p = sub.add_parser("batch", help="run an experiment grid (resumable; one CSV row per run)")
     p.add_argument("experiment", type=Path, help="experiment .toml (e.g. results/experiments/table1.toml)")
@@ -226,6 +228,13 @@ def _add_experiment_commands(sub) -> None:
     p.add_argument("--samples", type=int, default=100, help="Monte-Carlo samples per point")
     p.add_argument("--seed", type=int, default=0, help="Monte-Carlo seed")
     p.set_defaults(run=_sweep)
+    p = sub.add_parser("validate-robustness",
+                       help="predicted Pr[success] against MuJoCo success under the same perturbations")
+    p.add_argument("--samples", type=int, default=50, help="perturbed simulations per point")
+    p.add_argument("--seed", type=int, default=0, help="seed of the perturbations and the planner")
+    p.add_argument("--out", type=Path, default=Path("results/validate_robustness.csv"))
+    p.add_argument("--figure", type=Path, default=Path("results/figures/validate_robustness.png"))
+    p.set_defaults(run=_validate_robustness)
     p = sub.add_parser("plot", help="figures from the result tables (never runs the planner)")
     p.add_argument("--runs", type=Path, default=Path("results/table1_runs.csv"))
     p.add_argument("--robustness", type=Path, default=Path("results/robustness.csv"))
@@ -248,7 +257,8 @@ def main(argv=None) -> int:
     p.add_argument("--forbid", default="", help="comma-separated action names or strategy tags")
     p.add_argument("--max-length", type=int, default=9)
     p.add_argument("--time-budget", type=float, default=60.0, help="[s]")
-    p.add_argument("--no-replay", action="store_true", help="skip the dynamic replay of the plan")
+    p.add_argument("--no-replay", action="store_true",
+                   help="skip the MuJoCo replay of candidate plans (by default a plan that fails it is not returned)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, help="directory for plan.json and keyframes.png")
     p.add_argument("-v", "--verbose", action="store_true")
@@ -274,9 +284,11 @@ def main(argv=None) -> int:
         return 2
     print(_summary(result))
     if args.out is not None:
-        _write(args.out, problem, result)
-        print(f"wrote {args.out / 'plan.json'} and {args.out / 'keyframes.png'}")
-    return 0 if result.found else 1
+        written = _write(args.out, problem, result, config)
+        print("wrote " + " and ".join(str(p) for p in written))
+    if not result.found:
+        return 1
+    return EXIT_NOT_REPLAYED if result.replay is not None and not result.replay.passed else 0
 
 
 if __name__ == "__main__":

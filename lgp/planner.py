@@ -7,9 +7,11 @@ solved skeleton is scored by the Monte-Carlo cost of its forceful actions. Mode 
 at the first solved skeleton; mode ``best`` keeps the lowest total cost (ties: fewer steps) up
 to ``max_length``. A solved skeleton that would be chosen first gets its paths
 (``lgp.nlp.paths``) and the independent verification (``lgp.verify``, the dense mesh walk
-included); one that fails it is recorded ``verification_failed`` and the search goes on. The
-chosen plan then gets, if asked, the dynamic replay (``lgp.replay``). Every skeleton tried
-leaves a ``SkeletonRecord`` saying what happened and why.
+included); one that fails it is recorded ``verification_failed`` and the search goes on. Its
+moves are then timed (toppra) and, with ``replay``, the whole plan is simulated in MuJoCo
+(``lgp.sim.plan_replay``): a plan that fails that dynamic check is recorded ``replay_failed`` and
+is not the answer either. Every skeleton tried leaves a ``SkeletonRecord`` saying what happened
+and why.
 """
 
 from __future__ import annotations
@@ -24,14 +26,15 @@ import numpy as np
 from lgp import robustness
 from lgp.chains import frame_angle_values
 from lgp.errors import ConfigError, LgpError, ModelError
+from lgp.geometry import centroid_m
 from lgp.logic import Skeleton, enumerate_skeletons
 from lgp.nlp import keyframes
 from lgp.nlp.paths import PathSegment, plan_paths
 from lgp.precheck import GRID_POINTS, check_action
 from lgp.problem import Problem
-from lgp.replay import Replay, ReplayConfig, replay_plan
 from lgp.robustness import ParamKind, PerturbationSizes
-from lgp.timing import TimedTrajectory, time_path
+from lgp.sim.plan_replay import MujocoReplay, MujocoReplayConfig, replay_plan_mujoco
+from lgp.timing import Payload, TimedTrajectory, time_path
 from lgp.verify import Verification, verify
 
 log = logging.getLogger(__name__)
@@ -44,8 +47,8 @@ class PlannerConfig:
     mode: str = "first"               # "first" (shortest feasible) or "best" (lowest robust cost)
     robust: bool = False              # choose force parameters by Monte-Carlo cost, not margin
     max_length: int = 9               # longest skeleton [steps], >= 1
-    time_budget_s: float = 60.0       # wall-clock budget for the search [s], > 0 (the chosen plan's
-                                      # paths, verification and replay run after it)
+    time_budget_s: float = 60.0       # wall-clock budget for the search [s], > 0 (a candidate's
+                                      # paths, verification and replay finish after it)
     seed: int = 0                     # seeds NLP multi-starts and Monte-Carlo samples (overrides perturbations.seed)
     nlp_starts: int = 3               # IPOPT starts per skeleton, >= 1
     nlp_tries_per_strategy: int = 2   # skeletons of one strategy sent to the NLP before giving up, >= 1
@@ -54,8 +57,10 @@ class PlannerConfig:
     path_waypoints: int = 6           # configurations per path, ends included, >= 2
     clearance_m: float = 0.005        # gap every undeclared pair of bodies keeps in the NLPs [m], >= 0
     max_step_m: float = 0.005         # largest motion of any point between two collision checks of a path [m], > 0
-    replay: bool = False              # replay the chosen plan with forward dynamics (lgp.replay)
-    replay_config: ReplayConfig = field(default_factory=ReplayConfig)
+    replay: bool = False              # simulate each candidate plan in MuJoCo; a failing one is not the answer
+    replay_config: MujocoReplayConfig = field(default_factory=MujocoReplayConfig)
+    replay_world: dict = field(default_factory=dict)  # physical values the simulated world uses instead of the
+                                      # problem's (e.g. {"mat_mu": 0.3}: a world that differs from the model)
     forbid: frozenset = frozenset()   # action names or strategy tags never used
     allow: frozenset | None = None    # if given, only these action names or tags are used
     perturbations: PerturbationSizes = field(default_factory=PerturbationSizes)
@@ -113,7 +118,8 @@ class SkeletonRecord:
     solved, robust_infeasible (solved, but Pr[success] = 0 in robust mode: never chosen),
     not_modelled (the domain lacks keyframe constraints for an action), nlp_error (CasADi or
     IPOPT raised), verification_failed (solved, but its paths or the dense mesh walk found a
-    collision or a loose grasp: never chosen), skipped (time budget or per-strategy NLP limit).
+    collision or a loose grasp: never chosen), replay_failed (verified, but the MuJoCo replay
+    found it fails physically: never chosen), skipped (time budget or per-strategy NLP limit).
     """
 
     strategy: str
@@ -123,6 +129,21 @@ class SkeletonRecord:
     cost: float = math.inf
     probability: float = 0.0
     time_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class DynamicCheck:
+    """The dynamic check of a plan: ``status`` "passed", "failed" (the first failure in
+    ``reason``) or "not_modelled" (the simulation cannot execute an action of the plan yet)."""
+
+    engine: str
+    status: str
+    reason: str = ""
+    report: MujocoReplay | None = None
+
+    @property
+    def passed(self) -> bool:
+        return self.status == "passed"
 
 
 @dataclass(frozen=True)
@@ -165,11 +186,12 @@ class PlanResult:
     dense coal walk of every keyframe and move); a plan that fails it is never chosen."""
     paths: tuple[PathSegment, ...] = ()
     """Joint-space paths of the chosen plan's moves (empty with ``PlannerConfig.paths=False``)."""
-    replay: Replay | None = None
-    """Dynamic replay of the chosen plan (``PlannerConfig.replay``); a failed one is reported here."""
+    replay: DynamicCheck | None = None
+    """The MuJoCo replay of the chosen plan (``PlannerConfig.replay``): passed, or not modelled
+    (a plan that failed it is never chosen)."""
     trajectories: tuple[TimedTrajectory | None, ...] = ()
     """One time-optimal trajectory per path (``lgp.timing``: velocity, acceleration and torque
-    limits of the empty arm; carried masses are not yet modelled), None where timing failed."""
+    limits, the torques with the carried object's mass), None where timing failed."""
     timing_failures: tuple[str, ...] = ()
     refinement: Refinement | None = None
     """Robust mode: the NLP's refinement of the chosen plan's seed (None otherwise)."""
@@ -282,44 +304,87 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
                                           time.perf_counter() - t_sk))
             log.info("plan %s failed verification: %s", strategy, "; ".join(verification.failures[:3]))
             continue
+        trajectories, timing_failures = _time_paths(problem, paths, times)
+        dynamic = None
+        if config.replay:
+            candidate = PlanResult(True, strategy, steps, cost, probability, (), {}, paths=paths,
+                                   trajectories=trajectories)
+            dynamic = _dynamic_check(problem, candidate, config, times)
+            if dynamic.status == "failed":   # a plan the simulated robot cannot execute is not the answer
+                solved_signatures.discard(signature)
+                records.append(SkeletonRecord(strategy, skeleton.names, "replay_failed", dynamic.reason, cost,
+                                              probability, time.perf_counter() - t_sk))
+                log.info("plan %s failed its MuJoCo replay: %s", strategy, dynamic.reason)
+                continue
         records.append(SkeletonRecord(strategy, skeleton.names, "solved",
                                       f"cost {cost:.3f}, Pr {probability:.2f}", cost, probability,
                                       time.perf_counter() - t_sk))
         best = (strategy, skeleton, cost, probability, steps, nlp, solution, step_values, paths, verification,
-                refinement)
+                refinement, trajectories, timing_failures, dynamic)
     if best is None:
         _close_times(times, t_start)
         failed = sum(r.outcome == "verification_failed" for r in records)
+        replay_failed = sum(r.outcome == "replay_failed" for r in records)
         out_of_time = any(r.outcome == "skipped" and "time budget" in r.reason for r in records)
         tried = sum(r.outcome != "skipped" for r in records)
         reason = (f"time budget of {config.time_budget_s:g} s exhausted after {tried} skeletons, none feasible"
                   if out_of_time else f"no skeleton up to {config.max_length} steps is feasible") + (
-            f" ({failed} solved but failed the verification)" if failed else "")
+            f" ({failed} solved but failed the verification)" if failed else "") + (
+            f" ({replay_failed} verified but failed the MuJoCo replay)" if replay_failed else "")
         return PlanResult(False, "", (), math.inf, 0.0, tuple(records), times, reason)
-    strategy, skeleton, cost, probability, steps, nlp, solution, step_values, paths, verification, refinement = best
-    t_timing = time.perf_counter()
-    trajectories, timing_failures = [], []
+    (strategy, skeleton, cost, probability, steps, nlp, solution, step_values, paths, verification, refinement,
+     trajectories, timing_failures, dynamic) = best
+    _close_times(times, t_start)
+    return PlanResult(True, strategy, steps, cost, probability, tuple(records), times,
+                      verification=verification, paths=paths, replay=dynamic, trajectories=trajectories,
+                      timing_failures=timing_failures, refinement=refinement)
+
+
+def _time_paths(problem: Problem, paths, times: dict):
+    """(one timed trajectory per path or None, the timing failures); seconds to times["timing"]."""
+    t0 = time.perf_counter()
+    trajectories, failures = [], []
     for segment in paths:
         try:
-            trajectories.append(time_path(problem.arm(segment.arm), segment.waypoints))
+            trajectories.append(time_path(problem.arm(segment.arm), segment.waypoints, _payload(problem, segment)))
         except LgpError as err:   # reported on the plan, never raised
             trajectories.append(None)
-            timing_failures.append(f"step {segment.step} path of {segment.arm}: {err}")
-    times["timing"] = time.perf_counter() - t_timing
-    replayed = None
-    if config.replay:
-        t_replay = time.perf_counter()
-        try:
-            replayed = replay_plan(problem, skeleton, steps, paths, step_values, config.replay_config)
-        except (LgpError, ValueError, RuntimeError, FloatingPointError) as err:
-            replayed = Replay(False, (), f"replay could not run: {err}")
-        times["replay"] = time.perf_counter() - t_replay
-    _close_times(times, t_start)
-    if replayed is not None and not replayed.passed:
-        log.warning("plan %s failed its replay: %s", strategy, replayed.first_violation)
-    return PlanResult(True, strategy, steps, cost, probability, tuple(records), times,
-                      verification=verification, paths=paths, replay=replayed, trajectories=tuple(trajectories),
-                      timing_failures=tuple(timing_failures), refinement=refinement)
+            failures.append(f"step {segment.step} path of {segment.arm}: {err}")
+    times["timing"] = times.get("timing", 0.0) + time.perf_counter() - t0
+    return tuple(trajectories), tuple(failures)
+
+
+def _payload(problem: Problem, segment) -> Payload | None:
+    """The load ``segment.arm`` carries during the move (``Problem.object_masses_kg``, centre of mass
+    at the centroid of the object's shapes), or None."""
+    held = [(obj, np.asarray(T, dtype=float)) for obj, (arm, T) in (segment.world.held.items() if segment.world else ())
+            if arm == segment.arm and problem.object_masses_kg.get(obj)]
+    if not held:
+        return None
+    masses = np.array([problem.object_masses_kg[obj] for obj, _ in held])
+    coms = np.array([T[:3, :3] @ centroid_m(problem.object_shapes.get(obj, ())) + T[:3, 3] for obj, T in held])
+    return Payload(float(masses.sum()), np.average(coms, axis=0, weights=masses))
+
+
+def _dynamic_check(problem: Problem, candidate: PlanResult, config: PlannerConfig, times: dict) -> DynamicCheck:
+    """The MuJoCo replay of a candidate plan; seconds to times["replay"]."""
+    from robots.panda import example_robot_data_share, panda_urdf_path
+
+    t0 = time.perf_counter()
+    try:
+        if any(t is None for t in candidate.trajectories):
+            return DynamicCheck("mujoco", "failed", "a move could not be timed within the joint limits")
+        report = replay_plan_mujoco(problem, candidate, panda_urdf_path(), example_robot_data_share(),
+                                    config.replay_config, physical_overrides=config.replay_world)
+    except ModelError as err:   # an action the simulation cannot execute yet: said, not hidden
+        return DynamicCheck("mujoco", "not_modelled", str(err))
+    except (LgpError, ValueError, RuntimeError, FloatingPointError) as err:
+        return DynamicCheck("mujoco", "not_modelled", f"the simulation could not run: {err}")
+    finally:
+        times["replay"] = times.get("replay", 0.0) + time.perf_counter() - t0
+    if report.passed:
+        return DynamicCheck("mujoco", "passed", "", report)
+    return DynamicCheck("mujoco", "failed", str(report.first_failure), report)
 
 
 def _force_values(problem: Problem, skeleton: Skeleton, solution) -> dict:

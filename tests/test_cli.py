@@ -13,18 +13,19 @@ def test_solve_prints_a_summary_and_writes_the_plan(tmp_path, capsys):
     code = main(["solve", "bottle", "--out", str(tmp_path)])      # the README's first command
     out = capsys.readouterr().out
     assert code == 0
-    assert "strategy GT+SF(M): 8 steps" in out and "verified" in out and "replay passed" in out
+    assert "strategy GT+SF(M): 8 steps" in out and "verified" in out and "MuJoCo replay passed" in out
     assert "GT+SF(T) (4 steps): pruned:" in out and "bottle base on table margin" in out  # why not
     plan = json.loads((tmp_path / "plan.json").read_text())
     assert plan["found"] and plan["strategy"] == "GT+SF(M)" and len(plan["steps"]) == 8
-    assert plan["replay"]["passed"] and any(s["outcome"] == "pruned" for s in plan["skeletons"])
+    assert plan["replay"]["passed"] and plan["replay"]["engine"] == "mujoco"
+    assert any(s["outcome"] == "pruned" for s in plan["skeletons"])
     image = mpimg.imread(tmp_path / "keyframes.png")
     assert image.ndim == 3 and image.shape[0] > 100 and image.shape[1] > image.shape[0]
 
 
 def test_bad_input_is_a_clear_error_not_a_traceback(capsys):
     assert main(["solve", "bottle", "--table-mu", "-0.5", "--no-replay"]) == 2
-    assert "table_mu must be >= 0" in capsys.readouterr().err
+    assert "table_mu must be a finite number in [0, 5], got -0.5" in capsys.readouterr().err
 
 
 def test_first_plan_says_nothing_else_was_tried(capsys):

@@ -41,3 +41,26 @@ def _arm(name):
     from robots.cell import make_cell
 
     return next(a for a in make_cell(1).arms if a.name == name)
+
+
+@pytest.mark.slow
+def test_carried_block_is_in_the_torque_limits_and_empty_arm_timing_is_caught():
+    """SP+WF carries the 4.5 kg block: its move is timed with the block (within every limit, by
+    Pinocchio inverse dynamics with the block), while the same path timed for the empty arm
+    would need far more than joint 2's 87 N·m with the block in the hand."""
+    from lgp.planner import _payload
+    from lgp.timing import time_path
+    from problems import nut
+
+    problem = nut.problem(arms=1, nut_torque_nm=2.0)
+    plan = solve(problem, PlannerConfig())
+    assert plan.found and plan.strategy == "SP+WF"
+    carried = [(s, t, _payload(problem, s)) for s, t in zip(plan.paths, plan.trajectories, strict=True)
+               if _payload(problem, s) is not None and _payload(problem, s).mass_kg > 4.0]
+    assert carried
+    segment, traj, payload = carried[0]
+    arm = problem.arm(segment.arm)
+    assert limit_violations(arm, traj, payload) == []
+    empty = time_path(arm, segment.waypoints)
+    assert empty.duration_s < traj.duration_s
+    assert any("torque" in v for v in limit_violations(arm, empty, payload))

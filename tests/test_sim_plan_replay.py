@@ -121,8 +121,8 @@ def test_a_weak_grip_slips_the_grasp(mat_case):
 def test_missing_physical_value_and_missing_paths_raise(mat_case):
     problem, plan, _ = mat_case
     physical = plan_physical(problem, plan)
-    del physical["bottle_mass"]
-    with pytest.raises(ModelError, match="bottle_mass"):
+    del physical["finger_mu"]
+    with pytest.raises(ModelError, match="finger_mu"):
         build_plan_scene(problem, physical, panda_urdf_path(), example_robot_data_share())
     with pytest.raises(ModelError, match="paths"):
         _replay(problem, dataclasses.replace(plan, paths=(), trajectories=()))
@@ -159,3 +159,67 @@ def test_two_arm_robot_fixture_plan_passes():
     assert report.passed, report.first_failure
     twist = _twist_step(report)
     assert twist.base_slip_m < 0.002 and twist.grasp_slip_m < 0.002
+
+
+def test_finger_twist_plan_passes():
+    problem = bottle.problem(bottle_on="mat", arms=1, finger_mu=1.0)
+    plan = solve(problem, PlannerConfig(replay=False, forbid=frozenset({"GT", "PT"})))
+    assert plan.found and plan.strategy == "FT+SF(M)"
+    report = _replay(problem, plan)
+    assert report.passed, report.first_failure
+    twist = _twist_step(report)
+    assert twist.base_normal_force_n == pytest.approx(twist.planned_base_normal_force_n, rel=0.1)
+    assert twist.cap_turn_rad >= 0.8 * twist.cap_turn_commanded_rad > 0
+
+
+@pytest.mark.slow
+def test_tool_twist_plan_passes_and_the_tool_stays_in_the_hand():
+    """The tool turned 4.2° in the hand at MuJoCo's impratio 10 (friction creep at 0.6-0.75 of
+    the pads' cones); the plan scene's impratio 100 leaves it within 2°."""
+    problem = bottle.problem(bottle_on="mat", arms=1)
+    plan = solve(problem, PlannerConfig(replay=False, forbid=frozenset({"GT", "PT", "FT"})))
+    assert plan.found and plan.strategy == "TT+SF(M)"
+    report = _replay(problem, plan)
+    assert report.passed, report.first_failure
+    assert _twist_step(report).grasp_rotation_rad < math.radians(1.0)
+
+
+@pytest.fixture(scope="module")
+def nut_weight_case():
+    from problems import nut
+
+    problem = nut.problem(arms=1, nut_torque_nm=0.5)
+    plan = solve(problem, PlannerConfig(replay=False))
+    assert plan.found and plan.strategy == "FN+WF"
+    return problem, plan
+
+
+@pytest.mark.slow
+def test_nut_finger_twist_on_a_weighted_beam_passes(nut_weight_case):
+    problem, plan = nut_weight_case
+    report = _replay(problem, plan)
+    assert report.passed, report.first_failure
+    twist = _twist_step(report)
+    assert twist.cap_turn_rad >= 0.8 * twist.cap_turn_commanded_rad > 0
+    assert twist.twist_torque_nm == pytest.approx(0.5, rel=0.05)
+    assert twist.base_rotation_rad < math.radians(2.0)
+
+
+@pytest.mark.slow
+def test_a_slippery_table_lets_the_weighted_beam_turn(nut_weight_case):
+    problem, plan = nut_weight_case
+    report = _replay(problem, plan, physical_overrides={"beam_mu": 0.05})
+    failure = report.first_failure
+    assert failure is not None and failure.what == "fixtured object slipped" and failure.bodies == ("beam",)
+    assert plan.steps[failure.step].action.startswith("finger_twist_nut")
+
+
+@pytest.mark.slow
+def test_nut_finger_twist_with_a_robot_fixture_passes():
+    from problems import nut
+
+    problem = nut.problem(arms=2, nut_torque_nm=0.5)
+    plan = solve(problem, PlannerConfig(replay=False))
+    assert plan.found and plan.strategy == "FN+RF"
+    report = _replay(problem, plan)
+    assert report.passed, report.first_failure

@@ -23,7 +23,14 @@ One simulation of the whole plan, in order, every arm in it (:mod:`lgp.sim.plan_
   so ``StepReport.twist_torque_nm`` reports the torque the hinge actually passed on;
 * a final ``pick`` with no carrying move after it lifts the object ``lift_m`` straight up
   (joint-space minimum jerk along ``J⁺ Δx``); picking a cap that was twisted off unlocks it;
-* ``place`` opens the hand. The vise is static: ``vise_fixture`` is not modelled (ModelError).
+* ``place`` and ``weight_fixture`` open the hand (the carried object may touch the surface it is
+  set down on only in the last ``APPROACH_SHARE`` of the carrying move); ``vise_fixture`` closes
+  the vise jaws with ``physical["vise_grip"]`` [N per jaw] (:mod:`lgp.sim.vise_jaws`);
+* the nut twists: ``finger_twist_nut`` grips the nut like ``grasp_twist``; ``spanner_twist``
+  welds the held spanner to the nut while it turns it (``PlanScene.fit``). Every twist's target
+  turns about the part's hinge axis through the TCP's foot on it (for the spanner, 0.25 m
+  away), and the twist torque is the planned wrench's moment about that axis;
+* fingers close at most ``grip_speed_m_s``, then press with the grip force.
 
 Judgement per step (thresholds in :class:`ReplayLimits`): the fixtured object's base moved
 (> 2 mm or > 2° from where the twist began); a held or grasped object moved relative to its
@@ -58,13 +65,21 @@ from lgp.errors import ModelError
 from lgp.sim.control import JointSample, JointTrackingController, MinimumJerk
 from lgp.sim.impedance_control import CartesianImpedanceController
 from lgp.sim.plan_scene import CAP_SHAPE, TOOL, PlanScene, SceneOptions, build_plan_scene, pad_geom, palm_geom
+from lgp.sim.vise_jaws import VISE
 
 log = logging.getLogger(__name__)
 
 ENGINE = "mujoco"
 MOVES = ("move", "move_holding")
-TWISTS = ("grasp_twist", "palm_twist", "finger_twist", "tool_twist")
+TWISTS = ("grasp_twist", "palm_twist", "finger_twist", "tool_twist", "finger_twist_nut", "spanner_twist")
+GRASP_TWISTS = ("grasp_twist", "finger_twist_nut")
+"""Twists whose fingers close on the part they turn."""
+PLACES = ("place", "weight_fixture")
+"""Actions that set a held object down on a surface (args: arm, object, surface)."""
 GRAVITY_M_S2 = 9.81
+APPROACH_SHARE = 0.2
+"""Share of a carrying move's duration at its end in which the carried object may touch the
+surface it is set down on next [-]."""
 
 
 @dataclass(frozen=True)
@@ -77,6 +92,9 @@ class ReplayLimits:
     """Share of the commanded cap turn (and of a final lift) the step must reach."""
     contact_force_n: float = 1.0
     """Normal force above which an undeclared contact counts as a collision [N]."""
+    separated_samples: int = 3
+    """Consecutive samples without force after which a relied-on contact counts as separated
+    (a sliding point contact chatters for single samples)."""
     saturation_fraction: float = 0.0
     """Largest share of a step's control steps any joint may spend at its torque limit."""
 
@@ -101,11 +119,18 @@ class MujocoReplayConfig:
     open_force_n: float = 20.0
     finger_kp_n_m: float = 2000.0
     finger_kd_ns_m: float = 20.0
+    grip_speed_m_s: float = 0.1
+    """Closing speed limit of each finger while gripping [m/s] (the Franka hand closes at up to
+    0.1 m/s; an unlimited 50 N step on a 15 g finger reaches ~8 m/s over a 10 mm gap and tunnels
+    through a 24 mm nut in a few 1 ms steps)."""
+    grip_speed_gain_ns_m: float = 1000.0
+    """Gain of the speed limit [N·s/m]: the finger force is ``clip(gain (v_max − v), −open_force,
+    grip)``, the full grip once stalled on the object (gain · v_max must exceed the grip)."""
     sample_every: int = 5
 
     def __post_init__(self):
         for name in ("settle_s", "close_s", "release_s", "blend_s", "ramp_s", "twist_s", "hold_s", "unload_s",
-                     "lift_s", "open_force_n", "finger_kp_n_m"):
+                     "lift_s", "open_force_n", "finger_kp_n_m", "grip_speed_m_s", "grip_speed_gain_ns_m"):
             if not getattr(self, name) > 0:
                 raise ModelError(f"MujocoReplayConfig.{name} must be > 0, got {getattr(self, name)}")
         if self.sample_every < 1:
@@ -256,7 +281,7 @@ class _StepStats:
     grasp_rotation_rad: float = 0.0
     grasp_worst: str = ""
     base_forces: list = field(default_factory=list)
-    relied_samples: dict = field(default_factory=dict)  # label -> [samples, missing]
+    relied_samples: dict = field(default_factory=dict)  # label -> [samples, missing, missing in a row]
     contacts: dict = field(default_factory=dict)  # (a, b) -> [max force, first time]
     steps: int = 0
     watched_base: bool = False
@@ -301,17 +326,20 @@ class _Runner:
             indices.set_q(self.data, q0, float(first.opening_m) if first is not None else 0.04)
             self.refs[arm.name] = _Sampled.hold(q0)
             self.fingers[arm.name] = ("open", float(first.opening_m) if first is not None else 0.04)
+        if self.scene.jaws is not None:
+            self.scene.jaws.open(self.data)
         mujoco.mj_forward(self.model, self.data)
         self.run(self.config.settle_s)
 
     def _fingers(self, name: str) -> None:
         arm = self.scene.arms[name]
         mode, value = self.fingers[name]
-        if mode == "grip":
-            arm.set_grip_force(self.data, value)
+        qd = self.data.qvel[self.finger_dofs[name]]
+        if mode == "grip":   # positive ctrl closes; closing speed is -qd
+            force = self.config.grip_speed_gain_ns_m * (self.config.grip_speed_m_s + qd)
+            self.data.ctrl[arm.grip_actuator_ids] = np.clip(force, -self.config.open_force_n, value)
             return
         q = self.data.qpos[arm.finger_qpos_adr]
-        qd = self.data.qvel[self.finger_dofs[name]]
         force = self.config.finger_kp_n_m * (q - value) + self.config.finger_kd_ns_m * qd
         self.data.ctrl[arm.grip_actuator_ids] = np.clip(force, -self.config.open_force_n, self.config.open_force_n)
 
@@ -378,10 +406,11 @@ class _Runner:
             for label, (ga, gb) in w.relied.items():
                 total = sum(f for (g1, g2), f in forces.items()
                             if (g1 in ga and g2 in gb) or (g1 in gb and g2 in ga))
-                entry = st.relied_samples.setdefault(label, [0, 0])
+                entry = st.relied_samples.setdefault(label, [0, 0, 0])   # samples, missing, missing in a row
                 entry[0] += 1
                 entry[1] += total <= 0.0
-                if total <= 0.0:
+                entry[2] = entry[2] + 1 if total <= 0.0 else 0
+                if entry[2] >= self.config.limits.separated_samples:
                     st.first_time_s.setdefault(f"separated:{label}", d.time)
             if w.hinge_dof is not None and d.nefc:
                 rows = (d.efc_type[:d.nefc] == mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF) & (
@@ -411,6 +440,10 @@ class _Runner:
         body = self.model.geom_bodyid[geom]
         return self.model.geom(geom).name if body == 0 else self.model.body(body).name
 
+    def body_geoms(self, body_id: int) -> set:
+        """Geom ids of one body."""
+        return {g for g in range(self.model.ngeom) if self.model.geom_bodyid[g] == body_id}
+
     def _object_of(self, body_id: int) -> str:
         return self.model.body(body_id).name.split("/")[0]
 
@@ -437,7 +470,7 @@ class _Runner:
             peak = max(peak, float(ctrl.peak_torque_ratio.max()))
         contacts = tuple(ContactEvent(bodies, f, t) for bodies, (f, t) in st.contacts.items())
         separated = tuple(f"{label} ({missing}/{samples} samples without force)"
-                          for label, (samples, missing) in st.relied_samples.items() if missing)
+                          for label, (samples, missing, _) in st.relied_samples.items() if missing)
         report = StepReport(
             step=step, action=action, kind=kind, duration_s=duration_s, passed=True,
             base_slip_m=st.base_slip_m if st.watched_base else math.nan,
@@ -469,7 +502,7 @@ class _Runner:
         if "grasp" in first:
             fail(first["grasp"], "grasp slipped", self.stats.grasp_worst.split(" on "),
                  translation_m=r.grasp_slip_m, rotation_deg=math.degrees(r.grasp_rotation_rad))
-        for label, (samples, missing) in self.stats.relied_samples.items():
+        for label, (samples, missing, _) in self.stats.relied_samples.items():
             if f"separated:{label}" in first:
                 fail(first[f"separated:{label}"], "relied-on contact separated", (label,),
                      samples_without_force=missing, samples=samples)
@@ -479,7 +512,8 @@ class _Runner:
         if not math.isnan(r.cap_turn_commanded_rad) and (
                 r.cap_turn_rad * np.sign(r.cap_turn_commanded_rad)
                 < limits.turn_fraction * abs(r.cap_turn_commanded_rad)):
-            fail(end, "cap did not turn by the commanded angle", (f"{self.scene.cap.owner}/{CAP_SHAPE}",),
+            part = self.scene.twisted.name
+            fail(end, f"{part.split('/')[-1]} did not turn by the commanded angle", (part,),
                  turned_deg=math.degrees(r.cap_turn_rad), commanded_deg=math.degrees(r.cap_turn_commanded_rad))
         if not math.isnan(r.lifted_m) and r.lifted_m < limits.turn_fraction * self.config.lift_m:
             fail(end, "object not lifted", (self.lift_body,), lifted_m=r.lifted_m, commanded_m=self.config.lift_m)
@@ -549,7 +583,9 @@ def _execute(runner: _Runner, i: int, step, act, later, path) -> StepReport:
         return _twist(runner, i, step, act, t0)
     if name in ("pick", "robot_fixture"):
         return _grasp(runner, i, step, act, later, t0)
-    if name == "place":
+    if name == "vise_fixture":
+        return _vise(runner, i, step, act, t0)
+    if name in PLACES:
         runner.watch.declared |= {frozenset((arm, act.args[1])), frozenset((act.args[1], act.args[2]))}
         runner.fingers[arm] = ("open", 0.04)
         body = runner.held.pop(arm, None)
@@ -561,19 +597,27 @@ def _execute(runner: _Runner, i: int, step, act, later, path) -> StepReport:
         runner.run(runner.config.release_s)
         runner.done_acts.append(act)
         return runner.end_step(i, step.action, "release", runner.data.time - t0)
-    raise ModelError(f"the MuJoCo replay does not model action '{name}' (vise jaws are static)")
+    raise ModelError(f"the MuJoCo replay does not model action '{name}'")
 
 
-def _declare_arm_objects(runner: _Runner, arm: str, acts) -> None:
+def _declare_arm_objects(runner: _Runner, arm: str, acts) -> set:
     """The arm, and the object it holds, may touch the objects of its previous and next action
-    (retreat and approach, as the path planner allows)."""
+    (retreat and approach, as the path planner allows). Returns the pairs of the held object
+    with the surface it is set down on next, which hold only for the approach's end."""
     carried = runner._object_of(runner.held[arm]) if arm in runner.held else None
+    part = runner.scene.twisted
+    surfaces: set = set()
     for act in acts:
-        for obj in act.args[1:]:
-            if obj in runner.scene.objects:
-                runner.watch.declared.add(frozenset((arm, obj)))
-                if carried is not None and carried != obj:
-                    runner.watch.declared.add(frozenset((carried, obj)))
+        touched = [obj for obj in act.args[1:] if obj in runner.scene.objects]
+        if act.name in PLACES and carried is not None:   # set down on its surface at the end of the approach
+            surfaces.add(frozenset((carried, act.args[2])))
+        if act.name in TWISTS and part is not None:   # the planner lets the hand (or tool) near the part's owner
+            touched.append(part.owner)
+        for obj in touched:
+            runner.watch.declared.add(frozenset((arm, obj)))
+            if carried is not None and carried != obj:
+                runner.watch.declared.add(frozenset((carried, obj)))
+    return surfaces
 
 
 def _move(runner: _Runner, i, step, act, later, path, t0) -> StepReport:
@@ -583,7 +627,7 @@ def _move(runner: _Runner, i, step, act, later, path, t0) -> StepReport:
     segment, traj = path
     config = runner.config
     previous = [a for a in runner.done_acts if a.args and a.args[0] == arm][-1:]
-    _declare_arm_objects(runner, arm, previous + [a for a in later if a.name not in MOVES][:1])
+    surfaces = _declare_arm_objects(runner, arm, previous + [a for a in later if a.name not in MOVES][:1])
     holding = arm in runner.held
     q_now = runner.scene.arms[arm].q(runner.data)
     retreat = segment.end_openings_m[0] if segment.end_openings_m[0] is not None else segment.opening_m
@@ -598,8 +642,12 @@ def _move(runner: _Runner, i, step, act, later, path, t0) -> StepReport:
     sampled = _Sampled.from_trajectory(traj, runner.dt)
     runner.refs[arm] = sampled
     duration = traj.duration_s + 0.05
-    if holding:
-        runner.run(duration)
+    if holding:   # the surface it is set down on may be touched in the approach's last APPROACH_SHARE
+        early = (1.0 - APPROACH_SHARE) * traj.duration_s
+        runner.run(early)
+        runner.watch.declared |= surfaces
+        runner.refs[arm] = _Shifted(sampled, int(round(early / runner.dt)))
+        runner.run(duration - early)
     else:
         runner.fingers[arm] = ("open", float(retreat))
         half = 0.5 * traj.duration_s
@@ -631,14 +679,15 @@ def _grip(runner: _Runner, arm: str) -> None:
 def _grasp(runner: _Runner, i, step, act, later, t0) -> StepReport:
     arm, obj = act.args[0], act.args[1]
     scene, config = runner.scene, runner.config
-    runner.watch.declared.add(frozenset((arm, obj if obj in scene.objects else scene.cap.owner)))
+    runner.watch.declared.add(frozenset((arm, obj if obj in scene.objects else scene.twisted.owner)))
     _grip(runner, arm)
     if obj == CAP_SHAPE:
-        body = scene.cap.body_id
+        body = scene.twisted.body_id
         if runner.cap_unlocked:
-            scene.unlock_cap(runner.data)
+            scene.twisted.unlock(runner.data)
     else:
         body = scene.objects[obj].body_id
+        scene.unpark(runner.data, obj)
         if act.name == "pick":
             runner.support[obj] = None
     runner.held[arm] = body
@@ -655,12 +704,12 @@ def _grasp(runner: _Runner, i, step, act, later, t0) -> StepReport:
     dq = np.linalg.pinv(J) @ np.array([0.0, 0.0, config.lift_m, 0.0, 0.0, 0.0])
     q_now = indices.q(runner.data)
     z0 = runner.data.xpos[body][2]
-    owner_z0 = runner.data.xpos[scene.objects[scene.cap.owner].body_id][2] if obj == CAP_SHAPE else 0.0
+    owner_z0 = runner.data.xpos[scene.objects[scene.twisted.owner].body_id][2] if obj == CAP_SHAPE else 0.0
     runner.refs[arm] = _Sampled.from_min_jerk(q_now, q_now + dq, config.lift_s, runner.dt)
     runner.run(config.lift_s + 0.1)
     lifted = runner.data.xpos[body][2] - z0
     if obj == CAP_SHAPE:   # lifted off its owner, not with it
-        lifted -= runner.data.xpos[scene.objects[scene.cap.owner].body_id][2] - owner_z0
+        lifted -= runner.data.xpos[scene.objects[scene.twisted.owner].body_id][2] - owner_z0
     runner.lift_body = runner.model.body(body).name
     return runner.end_step(i, step.action, "lift", runner.data.time - t0, lifted_m=float(lifted))
 
@@ -672,57 +721,84 @@ def _planned_arm_wrench(step, arm: str) -> np.ndarray:
     return np.asarray(step.wrenches[key], dtype=float)
 
 
-def _twist(runner: _Runner, i, step, act, t0) -> StepReport:
-    """Impedance push-and-twist (see the module docstring)."""
-    arm, obj, fixture = act.args
-    scene, config, data = runner.scene, runner.config, runner.data
-    if scene.cap is None:
-        raise ModelError(f"step {i} {step.action}: the scene has no cap to twist")
-    runner.watch.declared |= {frozenset((arm, obj))}
-    if act.name == "tool_twist":
-        runner.watch.declared |= {frozenset(("tool", obj))}
-    if act.name == "grasp_twist":
-        _grip(runner, arm)
-        runner.held[arm] = scene.cap.body_id
-        runner._grasp_watch()
-    cap_geoms = {runner.geom_id[scene.cap.geom_name]}
-    if act.name in ("grasp_twist", "finger_twist"):
+def _twist_relied(runner: _Runner, act, part_geoms: set) -> None:
+    """The contacts a twist relies on: the hand (or tool) on the part, the fixture on its owner."""
+    arm, _, fixture = act.args
+    scene, watch = runner.scene, runner.watch
+    if act.name in ("grasp_twist", "finger_twist", "finger_twist_nut"):
         for side in ("left", "right"):
-            runner.watch.relied[f"{arm} {side} pad on cap"] = ({runner.geom_id[pad_geom(arm, side)]}, cap_geoms)
+            watch.relied[f"{arm} {side} pad on {scene.twisted.name}"] = ({runner.geom_id[pad_geom(arm, side)]},
+                                                                        part_geoms)
     elif act.name == "palm_twist":
-        runner.watch.relied[f"{arm} palm on cap"] = ({runner.geom_id[palm_geom(arm)]}, cap_geoms)
+        watch.relied[f"{arm} palm on {scene.twisted.name}"] = ({runner.geom_id[palm_geom(arm)]}, part_geoms)
     elif act.name == "tool_twist":
         if TOOL not in scene.tool_tips:
-            raise ModelError(f"step {i} {step.action}: the scene has no tool tip contact on the cap")
-        runner.watch.relied["tool tip on cap"] = ({runner.geom_id[scene.tool_tips[TOOL].foot_geom]}, cap_geoms)
-    bottle = scene.objects[obj]
-    runner.watch.base = (bottle.body_id, scene.T_world_body(data, bottle.body_id))
-    if bottle.support_contact is not None and fixture == bottle.support:
-        foot = {runner.geom_id[bottle.support_contact.foot_geom]}
-        support = {runner.geom_id[bottle.support]}
-        runner.watch.relied[f"{obj} base on {fixture}"] = (foot, support)
-        runner.watch.base_force_geoms = (foot, support)
+            raise ModelError(f"{act.label}: the scene has no tool tip contact on the cap")
+        watch.relied["tool tip on cap"] = ({runner.geom_id[scene.tool_tips[TOOL].foot_geom]}, part_geoms)
+    owner = scene.objects[scene.twisted.owner]
+    owner_geoms = runner.body_geoms(owner.body_id)
+    feet = {runner.geom_id[g] for g in owner.foot_geoms}
+    standing = runner.support.get(owner.name)
+    if feet and standing is not None and standing in runner.geom_id:
+        label = f"{owner.name} base on {standing}"
+        if fixture == standing:   # a surface fixture: the push pins the base
+            watch.relied[label] = (feet, {runner.geom_id[standing]})
+            watch.base_force_geoms = (feet, {runner.geom_id[standing]})
+        elif fixture in scene.objects:   # a weight presses the owner onto its support
+            watch.relied[label] = (feet, {runner.geom_id[standing]})
+    if fixture == VISE and scene.jaws is not None:
+        for pad in scene.jaws.pad_geoms:
+            watch.relied[f"{pad.split('/')[0]} on {owner.name}"] = ({runner.geom_id[pad]}, owner_geoms)
+    if fixture in scene.objects:
+        watch.relied[f"{fixture} on {owner.name}"] = (runner.body_geoms(scene.objects[fixture].body_id), owner_geoms)
+
+
+def _twist(runner: _Runner, i, step, act, t0) -> StepReport:
+    """Impedance push-and-twist about the part's hinge axis (see the module docstring)."""
+    arm, obj, fixture = act.args
+    scene, config, data = runner.scene, runner.config, runner.data
+    part = scene.twisted
+    if part is None:
+        raise ModelError(f"step {i} {step.action}: the scene has no hinged part to twist")
+    runner.watch.declared |= {frozenset((arm, obj)), frozenset((arm, part.owner))}
+    held = runner._object_of(runner.held[arm]) if arm in runner.held else None
+    if held is not None:
+        runner.watch.declared |= {frozenset((held, obj)), frozenset((held, part.owner))}
+    if act.name in GRASP_TWISTS:
+        _grip(runner, arm)
+        runner.held[arm] = part.body_id
+        runner._grasp_watch()
+    if act.name == "spanner_twist":
+        if held not in scene.fitted:
+            raise ModelError(f"step {i} {step.action}: the arm holds {held!r}, which fits no part of the scene")
+        scene.fit(data, held)
+    _twist_relied(runner, act, {runner.geom_id[part.geom_name]})
+    owner = scene.objects[part.owner]
+    runner.watch.base = (owner.body_id, scene.T_world_body(data, owner.body_id))
     w_tcp = _planned_arm_wrench(step, arm)
     T0 = scene.arms[arm].T_world_tcp(data)
     force_world = T0[:3, :3] @ w_tcp[:3]
     moment_world = T0[:3, :3] @ w_tcp[3:]
+    on_axis, axis = part.axis_world(data)
+    pivot = on_axis + axis * float((T0[:3, 3] - on_axis) @ axis)   # the TCP's foot on the hinge axis
+    torque = float(axis @ (moment_world + np.cross(T0[:3, 3] - pivot, force_world)))
+    sign = 1.0 if torque >= 0 else -1.0
     ctrl = CartesianImpedanceController(runner.model, scene.arms[arm], q_rest=scene.arms[arm].q(data))
     offset_p = force_world / ctrl.kp_translation
     offset_r = moment_world / ctrl.kp_rotation
-    axis = moment_world / np.linalg.norm(moment_world) if np.linalg.norm(moment_world) > 1e-9 else np.array(
-        [0.0, 0.0, 1.0])
     angle = config.twist_angle_rad
 
     def target(load: float, turn: float) -> np.ndarray:
+        R_turn = _axis_rotation(axis, sign * turn)
         T = np.eye(4)
-        T[:3, 3] = T0[:3, 3] + load * offset_p
-        T[:3, :3] = _rotvec_matrix(load * offset_r) @ _axis_rotation(axis, turn) @ T0[:3, :3]
+        T[:3, 3] = pivot + R_turn @ (T0[:3, 3] + load * offset_p - pivot)
+        T[:3, :3] = R_turn @ _rotvec_matrix(load * offset_r) @ T0[:3, :3]
         return T
 
     ctrl.set_target(target(0.0, 0.0))
     runner.impedance[arm] = ctrl
-    hinge0 = float(data.qpos[scene.cap.hinge_qpos_adr])
-    runner.watch.hinge_dof = int(runner.model.jnt_dofadr[runner.model.body_jntadr[scene.cap.body_id]])
+    hinge0 = float(data.qpos[part.hinge_qpos_adr])
+    runner.watch.hinge_dof = part.hinge_dof
     n_ramp, n_twist = int(round(config.ramp_s / runner.dt)), int(round(config.twist_s / runner.dt))
     n_unload = int(round(config.unload_s / runner.dt))
     runner.watch.loaded = False
@@ -732,21 +808,44 @@ def _twist(runner: _Runner, i, step, act, t0) -> StepReport:
     runner.run(config.hold_s)
     runner.watch.loaded = False
     runner.run(config.unload_s, lambda k: ctrl.set_target(target(1.0 - _min_jerk_s((k + 1) / n_unload), angle)))
-    turned = float(data.qpos[scene.cap.hinge_qpos_adr]) - hinge0
+    turned = float(data.qpos[part.hinge_qpos_adr]) - hinge0
     runner.refs[arm] = _Sampled.hold(scene.arms[arm].q(data))
-    # the hinge angle counts about the bottle's z axis
-    commanded = angle * float(np.sign(axis @ scene.T_world_body(data, bottle.body_id)[:3, 2]))
-    planned_normal = math.nan   # what the surface fixture must carry: the weights and the push
+    commanded = angle * sign   # the hinge angle counts about the part's z axis, the twist's axis
+    planned_normal = math.nan   # what a surface fixture must carry: the weights and the push
     if runner.watch.base_force_geoms is not None:
-        body_weight = bottle.mass_kg + float(scene.physical.get("cap_mass", 0.0))
+        body_weight = owner.mass_kg + float(scene.physical.get("cap_mass", 0.0))
         planned_normal = body_weight * GRAVITY_M_S2 - float(force_world[2])
     if abs(turned) >= config.limits.turn_fraction * abs(angle) and np.sign(turned) == np.sign(commanded):
         runner.cap_unlocked = True
     report = runner.end_step(i, step.action, "twist", runner.data.time - t0, cap_turn_rad=turned,
                              cap_turn_commanded_rad=commanded, planned_base_normal_force_n=planned_normal,
-                             planned_twist_torque_nm=float(np.linalg.norm(moment_world)))
+                             planned_twist_torque_nm=abs(torque))
     del runner.impedance[arm]   # after end_step, which reads its saturation
-    if act.name == "grasp_twist":
-        runner.held.pop(arm, None)   # the next move releases the cap
+    if act.name in GRASP_TWISTS:
+        runner.held.pop(arm, None)   # the next move releases the part
+    if act.name == "spanner_twist":
+        scene.unfit(data, held)
     runner.done_acts.append(act)
     return report
+
+
+def _vise(runner: _Runner, i, step, act, t0) -> StepReport:
+    """The vise closes its jaws on the object with ``physical["vise_grip"]`` [N per jaw]."""
+    scene, config = runner.scene, runner.config
+    if scene.jaws is None:
+        raise ModelError(f"step {i} {step.action}: the scene's vise jaws are static (no physical['vise_grip'])")
+    obj = scene.objects[act.args[1]]
+    grip = float(scene.physical["vise_grip"])
+    if not grip > 0:
+        raise ModelError(f"physical['vise_grip'] must be > 0 N, got {grip}")
+    runner.watch.base = (obj.body_id, scene.T_world_body(runner.data, obj.body_id))
+    owner_geoms = runner.body_geoms(obj.body_id)
+    for pad in scene.jaws.pad_geoms:
+        runner.watch.relied[f"{pad.split('/')[0]} on {obj.name}"] = ({runner.geom_id[pad]}, owner_geoms)
+    scene.jaws.close(runner.data, grip)
+    runner.watch.loaded = False
+    runner.run(0.6 * config.close_s)
+    runner.watch.loaded = True
+    runner.run(0.4 * config.close_s)
+    runner.done_acts.append(act)
+    return runner.end_step(i, step.action, "grasp", runner.data.time - t0)
