@@ -24,8 +24,8 @@ def main() -> None:
         seconds = time.perf_counter() - t0
         ref = r.refinement
         if not r.found or ref is None:
-            print(f"| {s.name} | {r.strategy or 'no plan'} | | | | | {'no seed: the whole NLP minimised the cost' if r.found else ''} | "
-                  f"{seconds:.1f} |", flush=True)
+            note = "no seed: the whole NLP minimised the cost" if r.found else ""
+            print(f"| {s.name} | {r.strategy or 'no plan'} | | | | | {note} | {seconds:.1f} |", flush=True)
             continue
         print(f"| {s.name} | {r.strategy} {len(r.steps)} | {_fmt(ref.seed_params)} | {_fmt(ref.params)} | "
               f"{ref.seed_cost:.3f} | {ref.cost:.3f} | {ref.kept} | {seconds:.1f} |", flush=True)

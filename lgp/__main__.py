@@ -3,10 +3,11 @@ EXPERIMENT.toml [--workers N] [--scheduler ADDRESS]``, ``python -m lgp sweep rob
 ``python -m lgp plot`` and ``python -m lgp validate-robustness``.
 
 Prints a readable summary (strategy, steps, cost, Pr, times, why other strategies failed) and,
-with ``--out DIR``, writes the plan as JSON and a PNG of its keyframes. ``solve`` simulates every
-candidate plan in MuJoCo unless ``--no-replay``; exit codes: 0 a plan that passed the replay (or
-was not replayed on request), 1 no plan, 2 bad input, 3 a plan the simulation could not replay
-(an action it does not model yet).
+with ``--out DIR``, writes the plan file (``lgp.plan_file``), its 3D animation ``plan.html``
+(``lgp.viewer``; ``python -m lgp show plan.json`` makes it from a file) and a PNG of its
+keyframes. ``solve`` simulates every candidate plan in MuJoCo unless ``--no-replay``; exit
+codes: 0 a plan that passed the replay (or was not replayed on request), 1 no plan, 2 bad input,
+3 a plan the simulation could not replay (an action it does not model yet).
 """
 
 from __future__ import annotations
@@ -109,10 +110,13 @@ def _replay_summary(check) -> str:
 def _write(out: Path, problem, result: PlanResult, config: PlannerConfig) -> list[Path]:
     """Write plan.json (``lgp.plan_file``) and, if the plan has keyframes, keyframes.png; the
     files written."""
-    from lgp.plan_file import save_plan
+    from lgp.plan_file import load_plan, save_plan
+    from lgp.viewer import write_plan_html
     from robots.draw import draw_keyframes
 
     written = [save_plan(out / "plan.json", problem, result, config)]
+    if result.found:
+        written.append(write_plan_html(load_plan(written[0]), out / "plan.html"))
     current = {arm.name: arm.q_home for arm in problem.arms}
     keyframes, titles, objects = [], [], []
     for step in result.steps:
@@ -214,6 +218,15 @@ def _validate_robustness(args) -> int:
     return 0
 
 
+def _show(args) -> int:
+    from lgp.plan_file import load_plan
+    from lgp.viewer import write_plan_html
+
+    out = args.out if args.out is not None else args.plan.with_suffix(".html")
+    print(f"wrote {write_plan_html(load_plan(args.plan), out)}")
+    return 0
+
+
 def _add_experiment_commands(sub) -> None:
     p = sub.add_parser("batch", help="run an experiment grid (resumable; one CSV row per run)")
     p.add_argument("experiment", type=Path, help="experiment .toml (e.g. results/experiments/table1.toml)")
@@ -235,6 +248,10 @@ def _add_experiment_commands(sub) -> None:
     p.add_argument("--out", type=Path, default=Path("results/validate_robustness.csv"))
     p.add_argument("--figure", type=Path, default=Path("results/figures/validate_robustness.png"))
     p.set_defaults(run=_validate_robustness)
+    p = sub.add_parser("show", help="write the interactive 3D animation (HTML, offline) of a plan.json")
+    p.add_argument("plan", type=Path, help="a plan.json written by solve --out")
+    p.add_argument("--out", type=Path, help="HTML file (default: the plan's name with .html)")
+    p.set_defaults(run=_show)
     p = sub.add_parser("plot", help="figures from the result tables (never runs the planner)")
     p.add_argument("--runs", type=Path, default=Path("results/table1_runs.csv"))
     p.add_argument("--robustness", type=Path, default=Path("results/robustness.csv"))
@@ -260,7 +277,7 @@ def main(argv=None) -> int:
     p.add_argument("--no-replay", action="store_true",
                    help="skip the MuJoCo replay of candidate plans (by default a plan that fails it is not returned)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", type=Path, help="directory for plan.json and keyframes.png")
+    p.add_argument("--out", type=Path, help="directory for plan.json, plan.html (3D animation) and keyframes.png")
     p.add_argument("-v", "--verbose", action="store_true")
     _add_experiment_commands(sub)
     args = parser.parse_args(argv)
