@@ -5,7 +5,11 @@ seed, repeat) and a payload the worker understands. :func:`run_batch` skips keys
 the output CSV, runs the rest (in-process, on a local process pool, or on any
 ``concurrent.futures.Executor`` such as a Dask cluster's), and appends one row per finished
 run, flushed to disk at once, so an interrupted batch resumes where it stopped. A worker that
-raises or overruns its time limit yields a row with the error text, never a crash.
+raises or overruns its time limit yields a row with the error text, never a crash. A table that
+is not UTF-8 CSV text (binary or NUL bytes, a directory) is refused with one ConfigError line,
+never appended to; a torn last line is dropped. On a Dask cluster, no live worker (or no
+answering scheduler) for ``workers_lost_s`` (default 30 s) stops the batch with
+:class:`WorkersLost`, the finished rows kept, the rest left for a rerun.
 
 The worker is a picklable module-level callable ``worker(payload) -> dict`` whose keys are
 (a subset of) the result columns. The runner adds two columns of its own: ``wall_s`` (wall
@@ -22,6 +26,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import csv
+import io
 import logging
 import math
 import multiprocessing
@@ -44,6 +49,21 @@ RUNNER_COLUMNS = ("wall_s", "error")
 
 class RunTimeout(LgpError):
     """A run exceeded its time limit (raised inside the worker process)."""
+
+
+class WorkersLost(LgpError):
+    """A distributed batch had no live worker (or no reachable scheduler) for ``workers_lost_s``:
+    the finished rows are in the table (``summary``); rerunning the batch resumes it."""
+
+    def __init__(self, message: str, summary: BatchSummary):
+        super().__init__(message)
+        self.summary = summary
+
+
+WORKERS_LOST_S = 30.0
+"""Default time [s] a distributed batch waits with no live worker before it stops (WorkersLost)."""
+PROBE_TIMEOUT_S = 2.0
+"""Longest wait [s] for the scheduler's answer to a liveness probe (no answer: no live worker)."""
 
 
 @dataclass(frozen=True)
@@ -109,26 +129,61 @@ def read_table(path: str | Path, key_columns: Sequence[str] | None = None) -> li
     """Rows of a batch CSV (values are strings); incomplete rows (a torn last line) are dropped.
 
     With ``key_columns``, only the last row of each key is kept (a retried run replaces an
-    earlier error row), in the order the keys first appeared.
+    earlier error row), in the order the keys first appeared. A table that is not UTF-8 CSV
+    text (binary bytes, NUL bytes, a directory) raises ConfigError naming the file and the line:
+    such a table is refused, never appended to.
     """
     path = Path(path)
-    if not path.exists() or path.stat().st_size == 0:
+    text = _table_text(path)
+    if not text:
         return []
-    with open(path, newline="", encoding="utf-8") as fh:
-        reader = csv.DictReader(fh)
+    try:
+        reader = csv.DictReader(io.StringIO(text, newline=""))
         header = reader.fieldnames or []
         rows = [row for row in reader if None not in row and None not in row.values()]
+    except csv.Error as exc:
+        raise ConfigError(f"{path}: not a batch table: CSV error at line {reader.line_num}: {exc}; move it away "
+                          "or write to another --out") from exc
     if key_columns is None:
         return rows
     missing = [c for c in key_columns if c not in header]
     if missing:
-        raise ConfigError(f"{path}: key column(s) {missing} missing from the header {header}")
+        raise ConfigError(f"{path}: key column(s) {missing} missing from the header {_short(header)}")
     latest: dict[tuple[str, ...], dict[str, str]] = {}
     for row in rows:
         key = tuple(row[c] for c in key_columns)
         latest.pop(key, None)
         latest[key] = row
     return list(latest.values())
+
+
+def _table_text(path: Path) -> str:
+    """The table's complete lines as text ("" if it does not exist); ConfigError if it is not
+    a readable UTF-8 text file."""
+    if path.is_dir():
+        raise ConfigError(f"{path}: is a directory, not a batch table (.csv file)")
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        return ""
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the batch table: {exc.strerror or exc}") from exc
+    data = data[:data.rfind(b"\n") + 1]   # a torn last line (no newline yet) is not a row
+    if b"\0" in data:
+        line = data[:data.index(b"\0")].count(b"\n") + 1
+        raise ConfigError(f"{path}: not a batch table: binary (NUL) bytes at line {line}; move it away or "
+                          "write to another --out")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise ConfigError(f"{path}: not a batch table: not UTF-8 text (byte 0x{data[exc.start]:02x} at line "
+                          f"{line}); move it away or write to another --out") from exc
+
+
+def _short(values, limit: int = 120) -> str:
+    text = repr(values)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def _repair_tail(path: Path) -> None:
@@ -158,15 +213,24 @@ def _lock(path: Path):
     return lock
 
 
+def _make_parent(path: Path) -> None:
+    """Create the table's directory; ConfigError if ``path`` is a directory or cannot be made."""
+    if path.is_dir():
+        raise ConfigError(f"{path}: is a directory; the batch table must be a .csv file path")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot create its directory {path.parent}: {exc.strerror or exc}") from exc
+
+
 def _open_table(path: Path, header: list[str]):
     """Open ``path`` for appending rows under ``header`` (written if the file is new)."""
     if path.exists() and path.stat().st_size > 0:
         _repair_tail(path)
-        with open(path, newline="", encoding="utf-8") as fh:
-            existing = next(csv.reader(fh), [])
+        existing = next(csv.reader(io.StringIO(_table_text(path), newline="")), [])
         if existing != header:
-            raise ConfigError(f"{path}: existing header {existing} differs from this batch's columns {header}; "
-                              "write to a new file (or delete the old one) to change the columns")
+            raise ConfigError(f"{path}: existing header {_short(existing)} differs from this batch's columns "
+                              f"{_short(header)}; write to a new file (or delete the old one) to change the columns")
         fh = open(path, "a", newline="", encoding="utf-8")
         return fh, csv.DictWriter(fh, fieldnames=header)
     fh = open(path, "w", newline="", encoding="utf-8")
@@ -238,12 +302,52 @@ def dask_executor(scheduler: str) -> cf.Executor:
     return Client(scheduler).get_executor(pure=False)
 
 
+def dask_live_workers(executor) -> int | None:
+    """Live workers of a Dask executor's cluster (0 if its scheduler does not answer within
+    ``PROBE_TIMEOUT_S``); None for any other executor (its failures surface in its futures)."""
+    client = getattr(executor, "_client", None)
+    if client is None or not hasattr(client, "nthreads"):
+        return None
+    try:
+        return len(client.nthreads(callback_timeout=PROBE_TIMEOUT_S))
+    except Exception:  # noqa: BLE001 - scheduler gone, connection refused, timed out: nobody to run on
+        return 0
+
+
 # ----------------------------------------------------------------------------- the runner
+class _NoWorkers(Exception):
+    """Raised by :func:`_completed`: nobody is left to run the pending futures."""
+
+
+def _completed(futures, probe: Callable[[], int | None] | None, lost_s: float, poll_s: float = 1.0):
+    """Yield ``futures`` as they finish, like ``as_completed``; with a ``probe``, raise
+    _NoWorkers (after cancelling the rest) once it has reported 0 live workers for ``lost_s`` [s]
+    with no future finishing."""
+    pending = set(futures)
+    lost_since = None
+    while pending:
+        done, pending = cf.wait(pending, timeout=poll_s if probe else None, return_when=cf.FIRST_COMPLETED)
+        yield from done
+        if done or probe is None:
+            lost_since = None
+            continue
+        if probe() != 0:
+            lost_since = None
+        elif lost_since is None:
+            lost_since = time.monotonic()
+        elif time.monotonic() - lost_since >= lost_s:
+            for future in pending:
+                future.cancel()
+            raise _NoWorkers(f"no live worker for {lost_s:g} s (the scheduler reports none or does not answer)")
+
+
 def run_batch(specs: Iterable[RunSpec], worker: Callable[[Any], Mapping], path: str | Path, *,
               key_columns: Sequence[str], columns: Sequence[str], workers: int = 1,
               executor: cf.Executor | None = None, timeout_s: float | None = None,
               retry_errors: bool = False,
-              progress: Callable[[Progress], None] | None = None) -> BatchSummary:
+              progress: Callable[[Progress], None] | None = None,
+              workers_lost_s: float = WORKERS_LOST_S,
+              live_workers: Callable[[], int | None] | None = None) -> BatchSummary:
     """Run every spec whose key is not yet in ``path`` and append its row as soon as it finishes.
 
     ``key_columns`` name the key's fields, ``columns`` the worker's result fields; the table's
@@ -252,6 +356,11 @@ def run_batch(specs: Iterable[RunSpec], worker: Callable[[Any], Mapping], path: 
     :func:`dask_executor`) overrides both and is not shut down here. ``retry_errors`` reruns keys
     whose row has an error (the new row is appended; :func:`read_table` keeps the last).
     ``timeout_s`` [s] limits each run. ``progress`` is called after each row is written.
+
+    With an ``executor``, ``live_workers()`` (default: :func:`dask_live_workers` of it; None
+    means unknown) is polled every second while no run finishes: if it stays 0 for
+    ``workers_lost_s`` [s], the unfinished runs are cancelled (no rows: a rerun does them) and
+    :class:`WorkersLost` is raised, the rows written so far kept.
     """
     path = Path(path)
     key_columns, columns = tuple(key_columns), tuple(columns)
@@ -260,6 +369,8 @@ def run_batch(specs: Iterable[RunSpec], worker: Callable[[Any], Mapping], path: 
         raise ConfigError(f"duplicate column names in {header}")
     if timeout_s is not None and not (timeout_s > 0):
         raise ConfigError(f"timeout_s must be > 0 s, got {timeout_s!r}")
+    if isinstance(workers_lost_s, bool) or not (isinstance(workers_lost_s, int | float) and workers_lost_s > 0):
+        raise ConfigError(f"workers_lost_s must be a number > 0 s, got {workers_lost_s!r}")
     specs = list(specs)
     seen: set[tuple[str, ...]] = set()
     for spec in specs:
@@ -268,7 +379,7 @@ def run_batch(specs: Iterable[RunSpec], worker: Callable[[Any], Mapping], path: 
         if spec.key in seen:
             raise ConfigError(f"run key {spec.key} appears twice in the batch")
         seen.add(spec.key)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    _make_parent(path)
     lock = _lock(path)
     try:
         done = {tuple(row[c] for c in key_columns): row for row in read_table(path, key_columns)}
@@ -303,15 +414,20 @@ def run_batch(specs: Iterable[RunSpec], worker: Callable[[Any], Mapping], path: 
         else:
             own = executor is None
             pool = local_executor(workers) if own else executor
+            probe = live_workers or (None if own else (lambda: dask_live_workers(pool)))
             try:
                 futures = {pool.submit(_run_spec, worker, spec.payload, timeout_s): spec for spec in todo}
-                for future in cf.as_completed(futures):
-                    spec = futures[future]
+                for future in _completed(futures, probe, workers_lost_s):
                     try:
                         result, wall, error = future.result()
                     except Exception as exc:  # noqa: BLE001 - a dead worker process, unpicklable result
                         result, wall, error = {}, math.nan, f"{type(exc).__name__}: {exc}".replace("\n", " ")
-                    record(spec, result, wall, error)
+                    record(futures[future], result, wall, error)
+            except _NoWorkers as lost:
+                summary = BatchSummary(path, len(specs), len(specs) - len(todo), len(written), failed, tuple(written))
+                raise WorkersLost(f"{path}: {lost}; {len(written)} of {len(todo)} run(s) finished and written, "
+                                  f"{len(todo) - len(written)} not run; restart the workers and rerun the same "
+                                  "command to resume", summary) from None
             finally:
                 if own:
                     pool.shutdown(wait=True, cancel_futures=True)

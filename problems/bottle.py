@@ -12,14 +12,13 @@ force ``f_extra`` in [0, f_extra_max] N.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
 from lgp import spatial
 from lgp.chains import Chain, ChainJoint, Load, constant_pose, gravity_wrench
-from lgp.errors import ProblemError
+from lgp.errors import ProblemError, check_bool, check_choice, check_int_choice, check_name, check_number, check_xy
 from lgp.logic import GroundAction, State
 from lgp.mechanics import load_sharing
 from lgp.problem import ActionSemantics, ContinuousParam, Problem
@@ -64,34 +63,72 @@ class BottleParams:
     grasp_model: str = "two_pad"   # common.GRASP_MODELS: two pads (default) or the paper's lumped patch
 
 
+MAX_MASS_KG = 100.0
+"""Largest mass of any object [kg]: the cell's objects are hand-held (the Panda lifts 3 kg)."""
+MAX_FORCE_N = 1000.0
+"""Largest force of a push or grip [N] (the Panda's joints give about 100 N at the hand)."""
+MAX_TORQUE_NM = 100.0
+"""Largest task twist [N·m]."""
+MAX_MU = 5.0
+"""Largest friction coefficient [-] (dry contacts rarely exceed 1.5)."""
+MAX_LENGTH_M = 1.0
+"""Largest dimension of an object or contact [m] (the table is 1.2 x 1.6 m)."""
+HAND_HALF_OPENING_M = 0.04
+"""Largest radius a grasp closes on [m]: the Panda hand opens 80 mm."""
+MAX_BOTTLE_RADIUS_M = 0.06
+"""Largest bottle base radius [m]: 120 mm across, the vise's largest opening."""
+
 NONNEGATIVE = {"f_z_n", "t_z_nm", "table_mu", "mat_mu", "finger_mu", "palm_mu", "tool_mu",
                "f_extra_max_n", "vise_base_mu"}
+UPPER = {"f_z_n": (MAX_FORCE_N, "N"), "f_extra_max_n": (MAX_FORCE_N, "N"), "grip_force_n": (MAX_FORCE_N, "N"),
+         "vise_grip_force_n": (MAX_FORCE_N, "N"), "t_z_nm": (MAX_TORQUE_NM, "N·m"),
+         "bottle_mass_kg": (MAX_MASS_KG, "kg"), "tool_mass_kg": (MAX_MASS_KG, "kg"),
+         "cap_mass_kg": (MAX_MASS_KG, "kg"), "bottle_radius_m": (MAX_BOTTLE_RADIUS_M, "m"),
+         "neck_radius_m": (HAND_HALF_OPENING_M, "m (the hand opens 80 mm)"),
+         "tool_shaft_radius_m": (HAND_HALF_OPENING_M, "m (the hand opens 80 mm)")}
+"""Field -> (upper bound, unit); friction coefficients are at most MAX_MU, lengths MAX_LENGTH_M."""
 TWISTS = {"grasp_twist": "GT", "finger_twist": "FT", "palm_twist": "PT", "tool_twist": "TT"}
 TAG_ORDER = ("GT", "FT", "PT", "TT", "RF", "VF", "SF(T)", "SF(M)")
 SURFACE_TAG = {"table": "SF(T)", "mat": "SF(M)"}
 
 
+def field_range(name: str) -> tuple[float, float, bool, str]:
+    """(low, high, low excluded, unit) of the numeric BottleParams field ``name``."""
+    if name.endswith("_mu"):
+        return 0.0, MAX_MU, False, ""
+    high, unit = UPPER.get(name, (MAX_LENGTH_M, "m"))
+    return 0.0, high, name not in NONNEGATIVE, unit
+
+
 def _validate(params: BottleParams) -> None:
     common.check_grasp_model("bottle.grasp_model", params.grasp_model)
     for f in fields(params):
-        value = getattr(params, f.name)
-        if f.name == "grasp_model":
-            continue
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-            raise ProblemError(f"bottle.{f.name} must be a finite number, got {value!r}")
-        if f.name in NONNEGATIVE:
-            if value < 0:
-                raise ProblemError(f"bottle.{f.name} must be >= 0, got {value}")
-        elif value <= 0:
-            raise ProblemError(f"bottle.{f.name} must be > 0, got {value}")
+        if f.name != "grasp_model":
+            low, high, low_open, unit = field_range(f.name)
+            check_number(f"bottle.{f.name}", getattr(params, f.name), low, high, low_open=low_open, unit=unit)
     if not params.cap_radius_m <= params.neck_radius_m <= params.bottle_radius_m:
         raise ProblemError("bottle radii must satisfy cap_radius_m <= neck_radius_m <= bottle_radius_m, got "
                            f"{params.cap_radius_m}, {params.neck_radius_m}, {params.bottle_radius_m}")
     if params.neck_height_m >= params.bottle_height_m:
         raise ProblemError(f"bottle.neck_height_m must be < bottle_height_m ({params.bottle_height_m}), "
                            f"got {params.neck_height_m}")
-    if 2 * params.neck_radius_m > 2 * 0.04:
-        raise ProblemError(f"bottle.neck_radius_m must be <= 0.04 m (the hand opens 80 mm), got {params.neck_radius_m}")
+
+
+def _check_arguments(arms, mat, bottle_on, name, bottle_xy_m, overrides) -> None:
+    """Types and names of ``problem()``'s own arguments (BottleParams fields: :func:`_validate`)."""
+    valid = [f.name for f in fields(BottleParams)]
+    unknown = sorted(set(overrides) - set(valid))
+    if unknown:
+        raise ProblemError(f"unknown bottle parameter(s) {unknown}; valid: arms, mat, bottle_on, name, "
+                           f"bottle_xy_m, {', '.join(valid)}")
+    check_int_choice("bottle.arms", arms, (1, 2))
+    check_bool("bottle.mat", mat)
+    check_choice("bottle.bottle_on", bottle_on, ("table", "mat"))
+    check_name("bottle.name", name)
+    if bottle_xy_m is not None:
+        check_xy("bottle_xy_m", bottle_xy_m)
+    if bottle_on == "mat" and not mat:
+        raise ProblemError("bottle.bottle_on='mat' needs mat=True, got mat=False")
 
 
 # ----------------------------------------------------------------------------- chains
@@ -321,19 +358,15 @@ def problem(*, arms: int = 1, mat: bool = True, bottle_on: str = "table", name: 
             bottle_xy_m: tuple[float, float] | None = None, **overrides) -> Problem:
     """The bottle problem; ``overrides`` are BottleParams fields (e.g. ``table_mu=0.6``).
 
-    ``bottle_on`` is "table" or "mat" (needs ``mat=True``). Raises ProblemError naming the
-    field for anything out of range.
+    ``arms`` is the int 1 or 2, ``mat`` a bool, ``bottle_on`` "table" or "mat" (needs
+    ``mat=True``), ``bottle_xy_m`` two finite numbers [m] (default: a spot in the workspace, or
+    the mat's centre) clear of the tool, the vise, the arms' bases and (on the table) the mat.
+    Each numeric field lies in :func:`field_range` (masses <= 100 kg). Raises ProblemError, one
+    line naming the field, its value and the valid range, for anything else.
     """
-    unknown = set(overrides) - {f.name for f in fields(BottleParams)}
-    if unknown:
-        raise ProblemError(f"unknown bottle parameter(s) {sorted(unknown)}; valid: "
-                           f"{[f.name for f in fields(BottleParams)]}")
+    _check_arguments(arms, mat, bottle_on, name, bottle_xy_m, overrides)
     params = replace(BottleParams(), **overrides)
     _validate(params)
-    if bottle_on not in ("table", "mat"):
-        raise ProblemError(f"bottle_on must be 'table' or 'mat', got {bottle_on!r}")
-    if bottle_on == "mat" and not mat:
-        raise ProblemError("bottle_on='mat' needs mat=True")
     cell = make_cell(arms)
     scene = _scene(cell, params, mat, bottle_on, bottle_xy_m)
     arm_names = tuple(a.name for a in cell.arms)
@@ -370,24 +403,71 @@ def _scene(cell, p: BottleParams, mat: bool, bottle_on: str, bottle_xy_m) -> dic
     if bottle_xy_m is None:
         xy = mat_box.T_world_box[:2, 3] if bottle_on == "mat" else center[:2] + np.array([0.12, -0.06])
     else:
-        xy = np.asarray(bottle_xy_m, dtype=float)
+        xy = np.asarray(check_xy("bottle_xy_m", bottle_xy_m), dtype=float)
     base_z = 0.005 if bottle_on == "mat" else 0.0
-    if not _on_table(cell.table, xy):
-        raise ProblemError(f"bottle_xy_m {tuple(xy)} is off the table top")
     T_world_bottle = spatial.translation(np.array([xy[0], xy[1], base_z]))
     T_world_tool = spatial.translation(center + np.array([-0.12, -0.1, 0.0]))
-    if np.linalg.norm(T_world_tool[:2, 3] - xy) < p.bottle_radius_m + 0.03:
-        raise ProblemError("bottle_xy_m places the bottle inside the pusher tool")
-    if bottle_on == "mat" and not _within(mat_box, xy, p.bottle_radius_m):
-        raise ProblemError(f"bottle_xy_m {tuple(xy)} with bottle_on='mat' must put the bottle's base on the "
-                           f"mat (centre within {mat_box.size_m[0] / 2 - p.bottle_radius_m:.3f} m of "
-                           f"{tuple(mat_box.T_world_box[:2, 3])})")
-    for body in cell.vise.bodies:
-        if _within(body, xy, -p.bottle_radius_m):
-            raise ProblemError(f"bottle_xy_m {tuple(xy)} places the bottle inside the vise ({body.name})")
+    _check_placement(cell, p, xy, bottle_xy_m is not None, bottle_on, mat_box if mat else None,
+                     T_world_tool[:2, 3])
     boxes = (cell.table,) + tuple(cell.vise.bodies) + ((mat_box,) if mat else ())
     return {"boxes": boxes, "cylinders": (), "mat": mat_box if mat else None, "table": cell.table,
             "objects": {"bottle": T_world_bottle, "tool": T_world_tool}, "vise": cell.vise}
+
+
+TOOL_CLEARANCE_M = 0.03
+"""Gap the bottle's base keeps from the pusher tool's axis beyond its radius [m] (the tool's 12 mm
+shaft and the fingers that close on it)."""
+
+
+def _check_placement(cell, p: BottleParams, xy, user_xy: bool, bottle_on: str, mat_box, tool_xy) -> None:
+    """Refuse a bottle off the table, inside the tool, the vise or an arm's base, or (on the
+    table) on the mat. The message names ``bottle_xy_m`` when the user set it, else
+    ``bottle_radius_m`` (the default position is clear for every radius the range allows)."""
+    r = p.bottle_radius_m
+    where = f"bottle_xy_m {_pair(xy)}" if user_xy else f"bottle.bottle_radius_m {r:g} (bottle at {_pair(xy)})"
+    if not _on_table(cell.table, xy):
+        half = cell.table.size_m[:2] / 2
+        raise ProblemError(f"{where} is off the table top: x must be in [{-half[0]:g}, {half[0]:g}] m, "
+                           f"y in [{-half[1]:g}, {half[1]:g}] m")
+    gap = float(np.linalg.norm(tool_xy - xy))
+    if gap < r + TOOL_CLEARANCE_M:
+        raise ProblemError(f"{where} places the bottle inside the pusher tool at {_pair(tool_xy)}: its centre "
+                           f"must be >= {r + TOOL_CLEARANCE_M:.3f} m from it, is {gap:.3f} m")
+    if bottle_on == "mat" and not _within(mat_box, xy, r):
+        raise ProblemError(f"{where} with bottle_on='mat' must put the bottle's base on the mat: centre within "
+                           f"{mat_box.size_m[0] / 2 - r:.3f} m of {_pair(mat_box.T_world_box[:2, 3])} in x and y")
+    if bottle_on == "table" and mat_box is not None and _within(mat_box, xy, 1e-9 - r):   # touching is fine
+        raise ProblemError(f"{where} with bottle_on='table' places the bottle on the mat (centre "
+                           f"{_pair(mat_box.T_world_box[:2, 3])}, 0.2 m square): use bottle_on='mat' or move it")
+    for body in cell.vise.bodies:
+        if _within(body, xy, -r):
+            raise ProblemError(f"{where} places the bottle inside the vise ({body.name} at "
+                               f"{_pair(body.T_world_box[:2, 3])}, {_pair(body.size_m[:2])} m)")
+    for arm, (base_xy, radius) in arm_base_footprints(cell).items():
+        gap = float(np.linalg.norm(xy - base_xy))
+        if gap < radius + r:
+            raise ProblemError(f"{where} places the bottle inside {arm}'s base: its centre must be >= "
+                               f"{radius + r:.3f} m from the base at {_pair(base_xy)}, is {gap:.3f} m")
+
+
+def arm_base_footprints(cell) -> dict[str, tuple[np.ndarray, float]]:
+    """arm -> (base xy [m], radius [m] of the circle about it that covers the base link's
+    collision spheres): the footprint no object may enter."""
+    out = {}
+    for arm in cell.arms:
+        base_xy = np.asarray(arm.model.jointPlacements[1].translation[:2], dtype=float)
+        radius = 0.0
+        for link in arm.spheres:
+            if link.link_name.endswith("link0"):
+                reach = np.linalg.norm(link.centers_m[:, :2] - base_xy, axis=1) + link.radii_m
+                radius = max(radius, float(np.max(reach)))
+        out[arm.name] = (base_xy, radius)
+    return out
+
+
+def _pair(v) -> str:
+    """(x, y) with 3 decimals: ``(0.120, -0.060)``."""
+    return f"({float(v[0]):.3f}, {float(v[1]):.3f})"
 
 
 def _within(box: Box, xy, inset_m: float) -> bool:

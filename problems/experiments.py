@@ -20,9 +20,12 @@ Experiment file (TOML)::
 
 Relative paths are taken from the current directory (run from the repository root). A
 config may set any :class:`lgp.planner.PlannerConfig` field except ``seed`` (from ``seeds``);
-``forbid``/``allow`` are arrays of strings (a scenario's own ``forbid`` is added) and
-``perturbations`` a table of :class:`lgp.robustness.PerturbationSizes` fields. Every malformed
-file raises :class:`lgp.errors.ProblemError` naming the file and the field.
+``forbid``/``allow`` are arrays of strategy tags or action names of the selected scenarios'
+domains (a scenario's own ``forbid`` is added), ``perturbations`` a table of
+:class:`lgp.robustness.PerturbationSizes` fields, ``replay_world`` a table of numbers;
+``replay_config`` cannot be set here. Every malformed file (unreadable, not UTF-8, a directory,
+unknown key or name, wrong type, out of range) raises :class:`lgp.errors.ProblemError`, one
+line naming the file and the field.
 
 >>> from problems.experiments import load_experiment, run_specs, run_one
 >>> experiment = load_experiment("results/experiments/table1.toml")   # doctest: +SKIP
@@ -37,7 +40,6 @@ import numbers
 import os
 import tempfile
 import time
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,10 +49,18 @@ import numpy as np
 from lgp import robustness
 from lgp.batch import Progress, RunSpec, format_value
 from lgp.chains import frame_angle_values
-from lgp.errors import LgpError, ProblemError
+from lgp.errors import LgpError, ProblemError, shown
 from lgp.planner import PlannerConfig, solve
 from lgp.robustness import ParamKind, PerturbationSizes
-from problems.scenarios import DEFAULT_PATH, Scenario, build_problem, load_scenarios
+from problems.scenarios import (
+    DEFAULT_PATH,
+    Scenario,
+    build_problem,
+    domain_problem,
+    forbid_vocabulary,
+    load_scenarios,
+    read_toml,
+)
 
 KEY_COLUMNS = ("scenario", "config", "seed", "repeat")
 """Columns that identify one run of an experiment."""
@@ -150,14 +160,41 @@ def _is_int(value) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
 
+def _is_real(value) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _check_config_names(configs: Sequence[NamedConfig], scenarios: Sequence[Scenario], where: str) -> None:
+    """Each config's forbid/allow names must be a tag or action of some selected scenario's domain."""
+    tags, actions = set(), set()
+    for domain in sorted({s.domain for s in scenarios}):
+        t, a = forbid_vocabulary(domain_problem(domain))
+        tags.update(t)
+        actions.update(a)
+    for named in configs:
+        for key in ("forbid", "allow"):
+            unknown = sorted(set(getattr(named.config, key) or ()) - tags - actions)
+            if unknown:
+                raise _fail(f"{where}: config {named.name!r}", key,
+                            f"names unknown tag(s) or action(s) {unknown}; valid tags: {', '.join(sorted(tags))}; "
+                            f"actions: {', '.join(sorted(actions))}")
+
+
 def _config_value(where: str, key: str, value, template):
     if key in ("forbid", "allow"):
         if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-            raise _fail(where, key, f"must be an array of action names or strategy tags, got {value!r}")
+            raise _fail(where, key, f"must be an array of action names or strategy tags, got {shown(value)}")
         return frozenset(value)
+    if key == "replay_config":
+        raise _fail(where, key, "cannot be set in an experiment file (a nested MujocoReplayConfig); valid: the "
+                    "other PlannerConfig fields")
+    if key == "replay_world":
+        if not isinstance(value, Mapping) or not all(_is_real(v) for v in value.values()):
+            raise _fail(where, key, f"must be a table of physical value names to finite numbers, got {shown(value)}")
+        return {k: float(v) for k, v in value.items()}
     if key == "perturbations":
         if not isinstance(value, Mapping):
-            raise _fail(where, key, f"must be a table of PerturbationSizes fields, got {value!r}")
+            raise _fail(where, key, f"must be a table of PerturbationSizes fields, got {shown(value)}")
         valid = {f.name for f in dataclasses.fields(PerturbationSizes)}
         unknown = sorted(set(value) - valid)
         if unknown:
@@ -169,16 +206,16 @@ def _config_value(where: str, key: str, value, template):
             raise ProblemError(f"{where}: perturbations: {exc}") from exc
     if isinstance(template, bool):
         if not isinstance(value, bool):
-            raise _fail(where, key, f"must be true or false, got {value!r}")
+            raise _fail(where, key, f"must be true or false, got {shown(value)}")
     elif isinstance(template, int):
         if not _is_int(value):
-            raise _fail(where, key, f"must be an integer, got {value!r}")
+            raise _fail(where, key, f"must be an integer, got {shown(value)}")
     elif isinstance(template, float):
         if isinstance(value, bool) or not isinstance(value, numbers.Real):
-            raise _fail(where, key, f"must be a number, got {value!r}")
+            raise _fail(where, key, f"must be a number, got {shown(value)}")
         value = float(value)
     elif isinstance(template, str) and not isinstance(value, str):
-        raise _fail(where, key, f"must be a string, got {value!r}")
+        raise _fail(where, key, f"must be a string, got {shown(value)}")
     return value
 
 
@@ -202,20 +239,14 @@ def _named_config(where: str, entry) -> NamedConfig:
         overrides[key] = _config_value(where, key, value, getattr(defaults, key))
     try:
         return NamedConfig(name, PlannerConfig(**overrides))
-    except LgpError as exc:
+    except (LgpError, TypeError, ValueError) as exc:
         raise ProblemError(f"{where}: {exc}") from exc
 
 
 def load_experiment(path: str | Path) -> Experiment:
     """Parse and check an experiment file (see the module docstring)."""
     path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError as exc:
-        raise ProblemError(f"{path}: file not found") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ProblemError(f"{path}: TOML syntax error: {exc}") from exc
+    data = read_toml(path)
     where = str(path)
     unknown = sorted(set(data) - EXPERIMENT_KEYS)
     if unknown:
@@ -252,8 +283,8 @@ def load_experiment(path: str | Path) -> Experiment:
     if not _is_int(repeats) or repeats < 1:
         raise _fail(where, "repeats", f"must be an integer >= 1, got {repeats!r}")
     out = data.get("out")
-    if not isinstance(out, str) or not out.endswith(".csv"):
-        raise _fail(where, "out", f"must be the path of a .csv file, got {out!r}")
+    if not isinstance(out, str) or not out.endswith(".csv") or Path(out).is_dir():
+        raise _fail(where, "out", f"must be the path of a .csv file (not a directory), got {shown(out)}")
     timeout = data.get("timeout_s")
     if timeout is not None and (isinstance(timeout, bool) or not isinstance(timeout, numbers.Real)
                                 or not math.isfinite(timeout) or timeout <= 0):
@@ -262,6 +293,7 @@ def load_experiment(path: str | Path) -> Experiment:
     if not isinstance(entries, list) or not entries:
         raise _fail(where, "config", "must be one or more [[config]] tables, e.g. [[config]] name = \"first\"")
     configs = tuple(_named_config(f"{where}: config[{i}]", e) for i, e in enumerate(entries))
+    _check_config_names(configs, scenarios, where)
     dupes = sorted({c.name for c in configs if [d.name for d in configs].count(c.name) > 1})
     if dupes:
         raise _fail(where, "config", f"names {dupes} are used twice")

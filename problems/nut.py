@@ -26,13 +26,14 @@ import numpy as np
 
 from lgp import spatial
 from lgp.chains import Chain, ChainJoint, Load, constant_pose, gravity_wrench
-from lgp.errors import ProblemError
+from lgp.errors import ProblemError, check_int_choice, check_name, check_number, check_xy, shown
 from lgp.logic import GroundAction, State
 from lgp.mechanics import beam as beam_model
 from lgp.mechanics import friction_cone
 from lgp.problem import ActionSemantics, ContinuousParam, Problem
 from lgp.types import Box, Cylinder
 from problems import common
+from problems.bottle import arm_base_footprints
 from problems.common import action, fact
 from robots.cell import make_cell
 from robots.panda import FINGERTIP_BEYOND_TCP_M
@@ -89,24 +90,49 @@ def weight_name(k: int) -> str:
     return f"weight{k}"
 
 
+MAX_MASS_KG = 100.0
+"""Largest mass of any object [kg]: the cell's objects are hand-held (the Panda lifts 3 kg)."""
+MAX_FORCE_N = 1000.0
+"""Largest grip force [N]."""
+MAX_TORQUE_NM = 100.0
+"""Largest nut torque or wrist limit [N·m]."""
+MAX_MU = 5.0
+"""Largest friction coefficient [-] (dry contacts rarely exceed 1.5)."""
+MAX_LENGTH_M = 1.0
+"""Largest dimension, clearance or block height [m] (the table is 1.2 x 1.6 m)."""
+MAX_DENSITY_KGM3 = 25000.0
+"""Largest block density [kg/m³] (osmium, the densest element, is 22590)."""
+
+
+def field_range(name: str) -> tuple[float, float, bool, str]:
+    """(low, high, low excluded, unit) of the numeric NutParams field ``name``."""
+    low_open = name in POSITIVE
+    if name.endswith("_mu"):
+        return 0.0, MAX_MU, low_open, ""
+    for suffix, high, unit in (("_kg", MAX_MASS_KG, "kg"), ("_nm", MAX_TORQUE_NM, "N·m"),
+                               ("_n", MAX_FORCE_N, "N"), ("_kgm3", MAX_DENSITY_KGM3, "kg/m³")):
+        if name.endswith(suffix):
+            return 0.0, high, low_open, unit
+    return 0.0, MAX_LENGTH_M, low_open, "m"
+
+
 def _validate(p: NutParams) -> None:
     common.check_grasp_model("nut.grasp_model", p.grasp_model)
     for f in fields(p):
-        value = getattr(p, f.name)
-        if f.name in ("weights_kg", "grasp_model"):
-            continue
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-            raise ProblemError(f"nut.{f.name} must be a finite number, got {value!r}")
-        if f.name in POSITIVE and value <= 0:
-            raise ProblemError(f"nut.{f.name} must be > 0, got {value}")
-        if value < 0:
-            raise ProblemError(f"nut.{f.name} must be >= 0, got {value}")
+        if f.name not in ("weights_kg", "grasp_model"):
+            low, high, low_open, unit = field_range(f.name)
+            check_number(f"nut.{f.name}", getattr(p, f.name), low, high, low_open=low_open, unit=unit)
     weights = p.weights_kg
     if not isinstance(weights, tuple | list) or len(weights) == 0:
-        raise ProblemError(f"nut.weights_kg must be a non-empty sequence of masses > 0 kg, got {weights!r}")
+        raise ProblemError(f"nut.weights_kg must be a non-empty sequence of masses in (0, {MAX_MASS_KG:g}] kg, "
+                           f"got {shown(weights)}")
     for k, m in enumerate(weights):
-        if isinstance(m, bool) or not isinstance(m, int | float) or not math.isfinite(m) or m <= 0:
-            raise ProblemError(f"nut.weights_kg[{k}] must be a finite mass > 0 kg, got {m!r}")
+        check_number(f"nut.weights_kg[{k}]", m, 0.0, MAX_MASS_KG, low_open=True, unit="kg")
+        if weight_height_m(p, m) > MAX_LENGTH_M:
+            heaviest = MAX_LENGTH_M * p.weight_density_kgm3 * p.weight_footprint_m ** 2
+            raise ProblemError(f"nut.weights_kg[{k}] must be <= {heaviest:.3g} kg (a block at most "
+                               f"{MAX_LENGTH_M:g} m tall at weight_density_kgm3 {p.weight_density_kgm3:g} on "
+                               f"weight_footprint_m {p.weight_footprint_m:g}), got {m!r}")
     lo, hi = weight_position_bounds(p)
     if lo > hi:
         raise ProblemError(
@@ -466,15 +492,12 @@ def problem(*, arms: int = 1, weights_kg=(0.5, 1.0, 2.0, 3.0, 4.5), nut_torque_n
 
     ``beam_xy_m``/``spanner_xy_m`` (world xy of the beam's and spanner's centres) and
     ``weights_xy_m`` (one xy per weight) default to a layout around the cell's workspace.
-    Raises ProblemError naming the field for anything out of range.
+    ``arms`` is the int 1 or 2, each numeric field in :func:`field_range` (masses <= 100 kg,
+    a block at most 1 m tall), footprints on the table and clear of each other, the vise and
+    the arms' bases. Raises ProblemError, one line naming the field, its value and the valid
+    range, for anything else.
     """
-    valid = {f.name for f in fields(NutParams)} - {"weights_kg", "nut_torque_nm"}
-    unknown = set(overrides) - valid
-    if unknown:
-        raise ProblemError(f"unknown nut parameter(s) {sorted(unknown)}; valid: {sorted(valid)} "
-                           "(and arms, weights_kg, nut_torque_nm, beam_xy_m, spanner_xy_m, weights_xy_m)")
-    if isinstance(arms, bool) or not isinstance(arms, int) or arms not in (1, 2):
-        raise ProblemError(f"nut.arms must be 1 or 2, got {arms!r}")
+    _check_arguments(arms, name, overrides)
     if isinstance(weights_kg, list):
         weights_kg = tuple(weights_kg)
     params = replace(NutParams(), weights_kg=weights_kg, nut_torque_nm=nut_torque_nm, **overrides)
@@ -496,6 +519,18 @@ def problem(*, arms: int = 1, weights_kg=(0.5, 1.0, 2.0, 3.0, 4.5), nut_torque_n
         object_shapes=_object_shapes(params, scene),
         object_masses_kg={"spanner": params.spanner_mass_kg, "beam": params.beam_mass_kg,
                           **{w: float(m) for w, m in zip(weights, params.weights_kg, strict=True)}})
+
+
+def _check_arguments(arms, name, overrides) -> None:
+    """Names and types of ``problem()``'s own arguments (NutParams fields: :func:`_validate`,
+    positions: :func:`_scene`)."""
+    valid = {f.name for f in fields(NutParams)} - {"weights_kg", "nut_torque_nm"}
+    unknown = set(overrides) - valid
+    if unknown:
+        raise ProblemError(f"unknown nut parameter(s) {sorted(unknown)}; valid: {sorted(valid)} "
+                           "(and arms, weights_kg, nut_torque_nm, name, beam_xy_m, spanner_xy_m, weights_xy_m)")
+    check_int_choice("nut.arms", arms, (1, 2))
+    check_name("nut.name", name)
 
 
 def _object_shapes(p: NutParams, scene: dict) -> dict:
@@ -540,13 +575,46 @@ def _overlap(a: np.ndarray, b: np.ndarray) -> bool:
 
 
 def _xy(field: str, value) -> np.ndarray:
-    try:
-        xy = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ProblemError(f"{field} must be two numbers (x, y) [m], got {value!r}") from exc
-    if xy.shape != (2,) or not np.all(np.isfinite(xy)):
-        raise ProblemError(f"{field} must be two finite numbers (x, y) [m], got {value!r}")
-    return xy
+    return np.asarray(check_xy(field, value), dtype=float)
+
+
+SIZE_FIELDS = {"beam": "nut.beam_length_m / beam_width_m", "spanner": "nut.spanner_length_m / spanner_width_m"}
+"""The fields that set an object's footprint (named when the object stands at its default place)."""
+
+
+def _where(obj: str, xy, user_set: bool) -> str:
+    """The field a placement refusal names: the position if the user gave it, else the sizes."""
+    pair = f"({float(xy[0]):.3f}, {float(xy[1]):.3f})"
+    if user_set:
+        field = {"beam": "beam_xy_m", "spanner": "spanner_xy_m"}.get(obj)
+        if field is None:
+            field = f"weights_xy_m[{obj.removeprefix('weight')}]"
+        return f"{field} {pair}"
+    sizes = SIZE_FIELDS.get(obj, "nut.weights_kg / weight_footprint_m")
+    return f"{sizes} ({obj} at its default position {pair})"
+
+
+def _check_footprints(table, footprints: dict, fixed: dict, centres: dict, user_set: dict) -> None:
+    """Refuse a movable footprint (part) off the table, overlapping another one, the vise or an
+    arm's base."""
+    t_center, t_half = table.T_world_box[:2, 3], table.size_m[:2] / 2
+    for obj, corners in footprints.items():
+        if np.any(np.abs(corners - t_center) > t_half + 1e-9):
+            raise ProblemError(f"{_where(obj, centres[obj], user_set[obj])}: the {obj} lies (partly) off the table "
+                               f"top (table x in [{t_center[0] - t_half[0]:.3f}, {t_center[0] + t_half[0]:.3f}], "
+                               f"y in [{t_center[1] - t_half[1]:.3f}, {t_center[1] + t_half[1]:.3f}] m)")
+    names = list(footprints)
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            if _overlap(footprints[a], footprints[b]):
+                raise ProblemError(f"{_where(b, centres[b], user_set[b])}: the {b} is placed inside the {a} "
+                                   "(footprints overlap); move it clear")
+        for body, corners in fixed.items():
+            if _overlap(footprints[a], corners):
+                centre = corners.mean(axis=0)
+                raise ProblemError(f"{_where(a, centres[a], user_set[a])}: the {a} is placed inside the {body} "
+                                   f"(footprints overlap; the {body} is centred at ({centre[0]:.3f}, "
+                                   f"{centre[1]:.3f})); move it clear")
 
 
 def _scene(cell, p: NutParams, beam_xy_m, spanner_xy_m, weights_xy_m) -> dict:
@@ -566,7 +634,7 @@ def _scene(cell, p: NutParams, beam_xy_m, spanner_xy_m, weights_xy_m) -> dict:
         weights_xy = [center + np.array([-0.15, -0.06 - 0.5 * pitch * (n - 1) + pitch * k]) for k in range(n)]
     else:
         if not isinstance(weights_xy_m, tuple | list) or len(weights_xy_m) != n:
-            raise ProblemError(f"weights_xy_m must give one (x, y) per weight ({n}), got {weights_xy_m!r}")
+            raise ProblemError(f"weights_xy_m must give one (x, y) per weight ({n} weights), got {shown(weights_xy_m)}")
         weights_xy = [_xy(f"weights_xy_m[{k}]", xy) for k, xy in enumerate(weights_xy_m)]
     half_w = p.weight_footprint_m / 2
     spanner_total = spanner_total_m(p)
@@ -580,23 +648,13 @@ def _scene(cell, p: NutParams, beam_xy_m, spanner_xy_m, weights_xy_m) -> dict:
     for body in cell.vise.bodies:
         R = body.T_world_box
         fixed[body.name] = _rect_corners(R[:2, 3], math.atan2(R[1, 0], R[0, 0]), body.size_m[:2] / 2)
-    fields_of = {"beam": "beam_xy_m", "spanner": "spanner_xy_m"}
-    fields_of.update({weight_name(k): f"weights_xy_m[{k}]" for k in range(n)})
+    for arm, (base_xy, radius) in arm_base_footprints(cell).items():   # a square about the base's circle
+        fixed[f"{arm} base"] = _rect_corners(base_xy, 0.0, (radius, radius))
+    centres = {"beam": beam_xy, "spanner": spanner_xy, **{weight_name(k): xy for k, xy in enumerate(weights_xy)}}
+    user_set = {"beam": beam_xy_m is not None, "spanner": spanner_xy_m is not None,
+                **{weight_name(k): weights_xy_m is not None for k in range(n)}}
+    _check_footprints(cell.table, footprints, fixed, centres, user_set)
     table = cell.table
-    t_center, t_half = table.T_world_box[:2, 3], table.size_m[:2] / 2
-    for obj, corners in footprints.items():
-        if np.any(np.abs(corners - t_center) > t_half + 1e-9):
-            raise ProblemError(f"{fields_of[obj]}: {obj} lies (partly) off the table top "
-                               f"(table x in [{t_center[0] - t_half[0]:.3f}, {t_center[0] + t_half[0]:.3f}], "
-                               f"y in [{t_center[1] - t_half[1]:.3f}, {t_center[1] + t_half[1]:.3f}] m)")
-    names = list(footprints)
-    for i, a in enumerate(names):
-        for b in names[i + 1:]:
-            if _overlap(footprints[a], footprints[b]):
-                raise ProblemError(f"{fields_of[b]}: {b} is placed inside {a} (footprints overlap)")
-        for body, corners in fixed.items():
-            if _overlap(footprints[a], corners):
-                raise ProblemError(f"{fields_of[a]}: {a} is placed inside the {body} (footprints overlap)")
     top = table.T_world_box[2, 3] + table.size_m[2] / 2
     R_beam = spatial.rotation_z(beam_yaw)
     T_world_beam = spatial.pose_from_rotation_translation(R_beam, np.array([beam_xy[0], beam_xy[1], top]))
