@@ -34,8 +34,8 @@ from lgp.precheck import GRID_POINTS, check_action
 from lgp.problem import Problem
 from lgp.robustness import ParamKind, PerturbationSizes
 from lgp.sim.plan_replay import MujocoReplay, MujocoReplayConfig, replay_plan_mujoco
-from lgp.timing import Payload, TimedTrajectory, time_path
-from lgp.verify import Verification, verify
+from lgp.timing import PANDA_ACCELERATION_LIMITS_RAD_S2, Limits, Payload, TimedTrajectory, time_path
+from lgp.verify import G_MPS2, Verification, verify
 
 log = logging.getLogger(__name__)
 
@@ -304,7 +304,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
                                           time.perf_counter() - t_sk))
             log.info("plan %s failed verification: %s", strategy, "; ".join(verification.failures[:3]))
             continue
-        trajectories, timing_failures = _time_paths(problem, paths, times)
+        trajectories, timing_failures = _time_paths(problem, paths, times, steps)
         dynamic = None
         if config.replay:
             candidate = PlanResult(True, strategy, steps, cost, probability, (), {}, paths=paths,
@@ -340,18 +340,49 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
                       timing_failures=timing_failures, refinement=refinement)
 
 
-def _time_paths(problem: Problem, paths, times: dict):
-    """(one timed trajectory per path or None, the timing failures); seconds to times["timing"]."""
+PATH_TOLERANCE_RAD = 0.002
+"""Largest joint deviation [rad] of a timed trajectory from its checked waypoint polyline: at the
+Panda's ~0.8 m reach about 1.6 mm, well inside the 5 mm clearance the dense check keeps."""
+REACH_M = 0.8
+"""Lever of the joint accelerations at the TCP [m] (the Panda's reach), to bound its acceleration."""
+
+
+def _time_paths(problem: Problem, paths, times: dict, steps=()):
+    """(one timed trajectory per path or None, the timing failures); seconds to times["timing"].
+
+    A move carrying a load is timed with the load's mass in the torque limits and, when the grasp
+    lifting it had the static margin m (``1 - (load / capacity)²``), with the joint accelerations
+    scaled so the TCP's stays below ``g (1/√(1-m) - 1)``: the inertial load then stays within the
+    grasp's capacity (e.g. 1.3 m/s² for the 4.5 kg block at m 0.22)."""
     t0 = time.perf_counter()
     trajectories, failures = [], []
     for segment in paths:
+        arm = problem.arm(segment.arm)
+        payload = _payload(problem, segment)
+        scale = _carry_acceleration_scale(arm, segment, steps) if payload is not None else 1.0
         try:
-            trajectories.append(time_path(problem.arm(segment.arm), segment.waypoints, _payload(problem, segment)))
+            limits = Limits.from_arm(arm, acceleration_scale=scale)
+            trajectories.append(time_path(arm, segment.waypoints, payload, limits,
+                                          path_tolerance_rad=PATH_TOLERANCE_RAD))
         except LgpError as err:   # reported on the plan, never raised
             trajectories.append(None)
             failures.append(f"step {segment.step} path of {segment.arm}: {err}")
     times["timing"] = times.get("timing", 0.0) + time.perf_counter() - t0
     return tuple(trajectories), tuple(failures)
+
+
+def _carry_acceleration_scale(arm, segment, steps) -> float:
+    """Joint acceleration scale in (0, 1] keeping a carried load's inertia within its grasp: from
+    the smallest grasp margin of the arm's lift chains among the plan's steps before the move."""
+    held = [obj for obj, (arm, _) in (segment.world.held.items() if segment.world else ()) if arm == segment.arm]
+    margins = [m for s in steps if s.index < segment.step for label, m in s.margins.items()
+               if any(label.startswith(f"lift {obj}: grasp {segment.arm} on {obj}") for obj in held)]
+    if not margins:
+        return 1.0
+    margin = min(margins[-1], 1.0 - 1e-9)
+    allowed_mps2 = G_MPS2 * (1.0 / math.sqrt(1.0 - max(margin, 0.0)) - 1.0)
+    nominal_mps2 = REACH_M * float(np.max(PANDA_ACCELERATION_LIMITS_RAD_S2))
+    return float(np.clip(allowed_mps2 / nominal_mps2, 0.02, 1.0))
 
 
 def _payload(problem: Problem, segment) -> Payload | None:

@@ -41,8 +41,9 @@ VISE_POSITION_M = np.array([0.35, 0.0, 0.0])
 """Centre of the vise base on the table top [m]."""
 VISE_BASE_SIZE_M = np.array([0.14, 0.20, 0.04])
 VISE_JAW_SIZE_M = np.array([0.14, 0.03, 0.06])
-VISE_OPENING_M = 0.09
-"""Gap between the jaw faces as modelled for collision [m] (fits the 0.08 m bottle base)."""
+VISE_OPENING_M = 0.11
+"""Gap between the open jaw faces [m]: 15 mm beside the 0.08 m bottle on each side, so a bottle placed
+under position control clears the jaws before they close on it (``vise_fixture``)."""
 VISE_GRIP_FORCE_N = 60.0
 
 
