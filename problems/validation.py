@@ -46,13 +46,15 @@ class Series:
 
 
 SERIES = (
-    Series("GT on mat", {"bottle_on": "mat"}, "GT", (0.0, 20.0, 40.0)),
+    Series("GT on mat", {"bottle_on": "mat"}, "GT", (2.0, 12.0, 24.0, 36.0)),
     Series("PT on mat", {"bottle_on": "mat"}, "PT", (24.0, 28.0, 32.0, 40.0)),
     Series("FT (finger mu 1.0) on mat", {"bottle_on": "mat", "finger_mu": 1.0}, "FT", (24.0, 28.0, 32.0, 40.0)),
-    Series("GT on table mu 0.6", {"table_mu": 0.6}, "GT", (0.0, 4.0, 8.0)),
+    Series("GT on table mu 0.6", {"table_mu": 0.6}, "GT", (8.0, 10.0, 14.0)),
 )
-"""The evaluated actions, chosen so the predicted Pr spans 0 to 1 (PT and FT need a total push of
-t_z / (0.6 r μ) = 33 N nominally; TT plans are 8 steps and not evaluated)."""
+"""The evaluated actions, chosen so the predicted Pr spans 0 to 1 where a plan exists nominally (PT
+and FT need a total push of t_z / (0.6 r μ) = 33 N; the base on the mat t_z / (0.6 r μ) minus the
+bottle's weight, 11 N, on the μ 0.6 table 18 N; GT's cap grasp slips above 49 N; TT plans are
+8 steps and not evaluated)."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -44,7 +44,8 @@ MOVE_ACTIONS = ("move", "move_holding")
 CONSTRAINT_TOLERANCE = 1e-6
 """Largest violation [m, rad, margin units] accepted from IPOPT as feasible."""
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                 "ipopt.max_iter": 150, "ipopt.max_cpu_time": 2.0, "ipopt.tol": 1e-8, "ipopt.constr_viol_tol": 1e-7}
+                 "ipopt.max_iter": 150, "ipopt.max_cpu_time": 2.0, "ipopt.max_wall_time": 2.0, "ipopt.tol": 1e-8,
+                 "ipopt.constr_viol_tol": 1e-7}
 
 
 @dataclass(frozen=True)
@@ -619,10 +620,11 @@ def _seed_solver(nlp: KeyframeNlp, blocks: dict, step: int, extra: tuple = ()):
 
 
 def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, seed: int = 0,
-                  collisions: bool = True) -> np.ndarray:
+                  collisions: bool = True, deadline: float | None = None) -> np.ndarray:
     """Improve ``guess`` step by step: solve each step's eager constraints for that step's own
     variables (an IK-like small NLP), the other variables entering as fixed parameters. With
-    ``warm_start`` an arm's configuration starts from its previous keyframe's solution."""
+    ``warm_start`` an arm's configuration starts from its previous keyframe's solution. Past
+    ``deadline`` (a ``time.perf_counter()`` value) the remaining steps keep their guess."""
     guess = guess.copy()
     rng = np.random.default_rng(seed)
     lbx, ubx, home = nlp.bounds()
@@ -630,6 +632,9 @@ def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, 
     previous: dict[str, tuple[int, int]] = {}
     keyframe_blocks = {f"q_{arm}_s{step}": (step, arm) for step, arm, _ in nlp.keyframes}
     for step in sorted({c.step for c in nlp.constraints}):
+        if deadline is not None and time.perf_counter() > deadline:
+            log.info("seeding stopped at step %d: the skeleton's time is spent", step)
+            break
         for name, (a, b, _) in blocks.items():
             if name in keyframe_blocks and keyframe_blocks[name][0] == step:
                 arm = keyframe_blocks[name][1]
@@ -650,24 +655,28 @@ def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, 
         idx = entry[2]
         starts = [guess[idx], home[idx]] + [np.clip(guess[idx] + rng.normal(0.0, 0.8, idx.size), lbx[idx], ubx[idx])
                                             for _ in range(SEED_TRIES - 2)]
-        best_x, _ = _seed_starts(entry, guess, starts, lbx, ubx, step)
+        best_x, _ = _seed_starts(entry, guess, starts, lbx, ubx, step, deadline)
         guess[idx] = best_x
         close = _close_lazy(nlp, blocks, step, guess) if collisions else []
-        if close:   # solve again with the collision rows the eager solution came close to
+        if close:   # solve again with the collision rows the eager solution came close to, from it only
+            # (other starts met IPOPT iterations of over a minute in MUMPS there, beyond max_cpu_time's reach)
             key = (step, tuple(id(c) for c in close))
             if key not in nlp.cache:
                 nlp.cache[key] = _seed_solver(nlp, blocks, step, tuple(close))
-            best_x, violation = _seed_starts(nlp.cache[key], guess, [guess[idx]] + starts[1:3], lbx, ubx, step)
+            best_x, violation = _seed_starts(nlp.cache[key], guess, [guess[idx]], lbx, ubx, step, deadline)
             if violation <= CONSTRAINT_TOLERANCE:
                 guess[idx] = best_x
     return guess
 
 
-def _seed_starts(entry, guess, starts, lbx, ubx, step):
-    """(best x of the step's own variables, its largest violation) over ``starts``."""
+def _seed_starts(entry, guess, starts, lbx, ubx, step, deadline: float | None = None):
+    """(best x of the step's own variables, its largest violation) over ``starts`` (none begun
+    past ``deadline`` after the first)."""
     solver, g_value, idx, pidx, lo, hi = entry
     best_x, best_violation = guess[idx], np.inf
-    for start in starts:
+    for k, start in enumerate(starts):
+        if k > 0 and deadline is not None and time.perf_counter() > deadline:
+            break
         params = np.concatenate([guess[pidx], guess[idx]])
         try:
             out = solver(x0=start, p=params, lbx=lbx[idx], ubx=ubx[idx], lbg=lo, ubg=hi)
@@ -792,7 +801,8 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: float | No
         if attempt > 0 and deadline is not None and time.perf_counter() > deadline:
             break   # the planner's time budget is spent: keep what the earlier starts found
         guess = x0 if attempt == 0 else np.clip(x0 + rng.normal(0.0, 0.6, x0.shape), lbx, ubx)
-        guess = seed_by_steps(nlp, guess, warm_start=attempt == 0, seed=seed + attempt, collisions=seed_collisions)
+        guess = seed_by_steps(nlp, guess, warm_start=attempt == 0, seed=seed + attempt, collisions=seed_collisions,
+                              deadline=deadline)
         if not nlp.violations(guess):  # the step-wise solution already satisfies everything
             best = (True, -float(_cost_function(nlp)(guess)), guess, [])
             if refine:
