@@ -5,9 +5,12 @@ EXPERIMENT.toml [--workers N] [--scheduler ADDRESS]``, ``python -m lgp sweep rob
 Prints a readable summary (strategy, steps, cost, Pr, times, why other strategies failed) and,
 with ``--out DIR``, writes the plan file (``lgp.plan_file``), its 3D animation ``plan.html``
 (``lgp.viewer``; ``python -m lgp show plan.json`` makes it from a file) and a PNG of its
-keyframes. ``solve`` simulates every candidate plan in MuJoCo unless ``--no-replay``; exit
-codes: 0 a plan that passed the replay (or was not replayed on request), 1 no plan, 2 bad input,
-3 a plan the simulation could not replay (an action it does not model yet).
+keyframes. ``solve`` simulates every candidate plan in MuJoCo unless ``--no-replay``.
+
+Exit codes: 0 a plan that passed every check (the MuJoCo replay unless --no-replay); 1 no plan
+(the summary gives the reason per strategy); 2 bad input (one line naming the field); 3 a plan
+the simulation could not replay (an action it does not model yet); 4 no plan within the time
+budget; 130 interrupted (a batch keeps its finished rows: rerun resumes).
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import os
 import signal
 import sys
 from dataclasses import replace
@@ -22,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lgp.errors import LgpError
+from lgp.errors import ConfigError, LgpError
 from lgp.planner import PlannerConfig, PlanResult, solve
 
 EXIT_NOT_REPLAYED = 3
@@ -49,7 +53,7 @@ def _problem(args):
         return nut.problem(**overrides), frozenset()
     from problems.scenarios import problem_from_toml
 
-    return problem_from_toml(Path(args.target))
+    return problem_from_toml(Path(args.target), args.scenario)
 
 
 def _summary(result: PlanResult) -> str:
@@ -259,53 +263,106 @@ def _add_experiment_commands(sub) -> None:
     p.set_defaults(run=_plot)
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m lgp", description=__doc__)
+EXIT_OK, EXIT_NO_PLAN, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OUT_OF_TIME = 4
+"""Exit code of ``solve`` when the time budget ran out before any plan was found."""
+EXIT_INTERRUPTED = 130
+"""Ctrl-C (or a batch whose workers were lost): the finished rows of a batch are kept; rerun resumes."""
+DOMAIN_FLAGS = {"table_mu": "bottle", "bottle_on": "bottle", "no_mat": "bottle", "nut_torque": "nut"}
+"""solve flags that only one domain takes."""
+
+
+def _check_flags(args) -> None:
+    """Refuse flags that do not apply to the target (one line naming the flag and the target)."""
+    file_target = args.target not in ("bottle", "nut")
+    for name, domain in DOMAIN_FLAGS.items():
+        value = getattr(args, name)
+        if value not in (None, False) and args.target != domain:
+            raise ConfigError(f"--{name.replace('_', '-')} applies to the {domain} domain only, not to {args.target} "
+                              "(set it in the problem file)" if file_target else
+                              f"--{name.replace('_', '-')} applies to the {domain} domain only, not to {args.target}")
+    if file_target and args.arms is not None:
+        raise ConfigError(f"--arms does not apply to a problem file ({args.target}): set arms in the file")
+    if not file_target and args.scenario is not None:
+        raise ConfigError(f"--scenario applies to a scenario file, not to {args.target}")
+    if args.out is not None and args.out.exists() and not args.out.is_dir():
+        raise ConfigError(f"--out must be a directory, got the file {args.out}")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m lgp", description=__doc__.replace("``", ""),
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--debug", action="store_true", help="show Python tracebacks of unexpected errors")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("solve", help="plan one problem")
-    p.add_argument("target", help="bottle, nut, or a problem .toml file")
-    p.add_argument("--arms", type=int, choices=(1, 2))
+    p.add_argument("target", help="bottle, nut, or a problem .toml file (a scenario file with --scenario)")
+    p.add_argument("--scenario", help="the scenario of a scenario file to solve (e.g. A2_mat_PT)")
+    p.add_argument("--arms", type=int, choices=(1, 2), help="number of Panda arms (bottle, nut)")
     p.add_argument("--table-mu", type=float, help="bottle: bottle-table friction coefficient")
-    p.add_argument("--bottle-on", choices=("table", "mat"))
+    p.add_argument("--bottle-on", choices=("table", "mat"), help="bottle: what the bottle stands on")
     p.add_argument("--no-mat", action="store_true", help="bottle: remove the rubber mat")
     p.add_argument("--nut-torque", type=float, help="nut: torque to apply [N·m]")
-    p.add_argument("--mode", choices=("first", "best"), default="first")
-    p.add_argument("--robust", action="store_true")
+    p.add_argument("--mode", choices=("first", "best"), default="first",
+                   help="first: the shortest feasible plan; best: the lowest cost up to --max-length")
+    p.add_argument("--robust", action="store_true",
+                   help="choose force parameters by Monte-Carlo cost -log Pr[success] (and refine them by IPOPT)")
     p.add_argument("--forbid", default="", help="comma-separated action names or strategy tags")
-    p.add_argument("--max-length", type=int, default=9)
-    p.add_argument("--time-budget", type=float, default=60.0, help="[s]")
+    p.add_argument("--max-length", type=int, default=9, help="longest skeleton [steps], 1 to 20")
+    p.add_argument("--time-budget", type=float, default=60.0, help="search time budget [s]")
     p.add_argument("--no-replay", action="store_true",
                    help="skip the MuJoCo replay of candidate plans (by default a plan that fails it is not returned)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the NLP starts and Monte-Carlo samples, >= 0")
     p.add_argument("--out", type=Path, help="directory for plan.json, plan.html (3D animation) and keyframes.png")
-    p.add_argument("-v", "--verbose", action="store_true")
+    p.add_argument("-v", "--verbose", action="store_true", help="log the planner's progress")
     _add_experiment_commands(sub)
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if getattr(args, "verbose", False) else logging.WARNING)
-    if args.command != "solve":
-        try:
-            return args.run(args)
-        except LgpError as err:
-            print(f"error: {err}", file=sys.stderr)
-            return 2
-    try:
-        problem, forbid = _problem(args)
-        forbid = forbid | {s.strip() for s in args.forbid.split(",") if s.strip()}
-        config = PlannerConfig(mode=args.mode, robust=args.robust, max_length=args.max_length,
-                               time_budget_s=args.time_budget, seed=args.seed, forbid=frozenset(forbid),
-                               replay=not args.no_replay)
-        print(f"planning {problem.name}: {problem.description}", flush=True)
-        result = solve(problem, config)
-    except LgpError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    return parser
+
+
+def _solve(args) -> int:
+    _check_flags(args)
+    problem, forbid = _problem(args)
+    forbid = forbid | {s.strip() for s in args.forbid.split(",") if s.strip()}
+    config = PlannerConfig(mode=args.mode, robust=args.robust, max_length=args.max_length,
+                           time_budget_s=args.time_budget, seed=args.seed, forbid=frozenset(forbid),
+                           replay=not args.no_replay)
+    print(f"planning {problem.name}: {problem.description}", flush=True)
+    result = solve(problem, config)
     print(_summary(result))
     if args.out is not None:
         written = _write(args.out, problem, result, config)
         print("wrote " + " and ".join(str(p) for p in written))
     if not result.found:
-        return 1
-    return EXIT_NOT_REPLAYED if result.replay is not None and not result.replay.passed else 0
+        return EXIT_OUT_OF_TIME if result.reason.startswith("time budget") else EXIT_NO_PLAN
+    return EXIT_NOT_REPLAYED if result.replay is not None and not result.replay.passed else EXIT_OK
+
+
+def main(argv=None) -> int:
+    """Run the command line; returns the exit code (see the module docstring)."""
+    args = _parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if getattr(args, "verbose", False) else logging.WARNING)
+    if not args.debug:
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)
+    try:
+        return _solve(args) if args.command == "solve" else args.run(args)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:   # the reader went away (e.g. | head): stop quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_OK
+    except LgpError as err:
+        if type(err).__name__ == "WorkersLost":
+            print(f"error: {err}", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Exception as err:  # noqa: BLE001  (no traceback reaches a user unless --debug)
+        if args.debug:
+            raise
+        print(f"error: unexpected {type(err).__name__}: {err} (rerun with --debug for the traceback)",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
 
 
 if __name__ == "__main__":

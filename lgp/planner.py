@@ -68,29 +68,64 @@ class PlannerConfig:
     def __post_init__(self):
         if self.mode not in ("first", "best"):
             raise ConfigError(f"mode must be 'first' or 'best', got {self.mode!r}")
-        if not (isinstance(self.max_length, int) and 1 <= self.max_length <= 20):
-            raise ConfigError(f"max_length must be an integer in [1, 20], got {self.max_length!r}")
-        if not (self.time_budget_s > 0):
-            raise ConfigError(f"time_budget_s must be > 0 s, got {self.time_budget_s!r}")
-        if isinstance(self.nlp_time_per_step_s, bool) or not (isinstance(self.nlp_time_per_step_s, int | float)
-                                                              and self.nlp_time_per_step_s > 0):
-            raise ConfigError(f"nlp_time_per_step_s must be a number > 0 s, got {self.nlp_time_per_step_s!r}")
-        if not (isinstance(self.nlp_starts, int) and self.nlp_starts >= 1):
-            raise ConfigError(f"nlp_starts must be an integer >= 1, got {self.nlp_starts!r}")
-        if isinstance(self.clearance_m, bool) or not (isinstance(self.clearance_m, int | float)
-                                                      and 0.0 <= self.clearance_m <= 0.05):
-            raise ConfigError(f"clearance_m must be a number in [0, 0.05] m, got {self.clearance_m!r}")
-        if isinstance(self.max_step_m, bool) or not (isinstance(self.max_step_m, int | float)
-                                                     and 0.0 < self.max_step_m <= 0.05):
-            raise ConfigError(f"max_step_m must be a number in (0, 0.05] m, got {self.max_step_m!r}")
-        if not (isinstance(self.path_waypoints, int) and self.path_waypoints >= 2):
-            raise ConfigError(f"path_waypoints must be an integer >= 2, got {self.path_waypoints!r}")
-        if not (isinstance(self.nlp_tries_per_strategy, int) and self.nlp_tries_per_strategy >= 1):
-            raise ConfigError("nlp_tries_per_strategy must be an integer >= 1, got "
-                              f"{self.nlp_tries_per_strategy!r}")
-        object.__setattr__(self, "forbid", frozenset(self.forbid))
+        for name in ("robust", "paths", "replay"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        _check_int("max_length", self.max_length, 1, 20)
+        _check_int("seed", self.seed, 0, 2**32 - 1)
+        _check_int("nlp_starts", self.nlp_starts, 1, 100)
+        _check_int("nlp_tries_per_strategy", self.nlp_tries_per_strategy, 1, 1000)
+        _check_int("path_waypoints", self.path_waypoints, 2, 1000)
+        _check_number("time_budget_s", self.time_budget_s, 0.0, 86400.0, "s", low_open=True)
+        _check_number("nlp_time_per_step_s", self.nlp_time_per_step_s, 0.0, 3600.0, "s", low_open=True)
+        _check_number("clearance_m", self.clearance_m, 0.0, 0.05, "m")
+        _check_number("max_step_m", self.max_step_m, 0.0, 0.05, "m", low_open=True)
+        if not isinstance(self.perturbations, PerturbationSizes):
+            raise ConfigError(f"perturbations must be a PerturbationSizes, got {self.perturbations!r}")
+        if not isinstance(self.replay_config, MujocoReplayConfig):
+            raise ConfigError(f"replay_config must be a MujocoReplayConfig, got {self.replay_config!r}")
+        if not isinstance(self.replay_world, dict):
+            raise ConfigError(f"replay_world must be a dict of physical values, got {self.replay_world!r}")
+        for key, value in self.replay_world.items():
+            _check_number(f"replay_world[{key!r}]", value, -1e6, 1e6, "")
+        object.__setattr__(self, "forbid", _names("forbid", self.forbid))
         if self.allow is not None:
-            object.__setattr__(self, "allow", frozenset(self.allow))
+            object.__setattr__(self, "allow", _names("allow", self.allow))
+
+
+def _check_int(name: str, value, low: int, high: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise ConfigError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
+
+
+def _check_number(name: str, value, low: float, high: float, unit: str, low_open: bool = False) -> None:
+    ok = (not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
+          and (value > low if low_open else value >= low) and value <= high)
+    if not ok:
+        bracket = "(" if low_open else "["
+        raise ConfigError(f"{name} must be a number in {bracket}{low:g}, {high:g}] {unit}".rstrip()
+                          + f", got {value!r}")
+
+
+def _names(field_name: str, value) -> frozenset:
+    """A set of action names or strategy tags; a lone string is refused (it would split into letters)."""
+    if isinstance(value, str) or not isinstance(value, set | frozenset | list | tuple):
+        raise ConfigError(f"{field_name} must be a set of action names or strategy tags, got {value!r}"
+                          + (f" (write {{{value!r}}})" if isinstance(value, str) else ""))
+    bad = [v for v in value if not isinstance(v, str) or not v]
+    if bad:
+        raise ConfigError(f"{field_name} must hold non-empty strings, got {bad[0]!r}")
+    return frozenset(value)
+
+
+def check_names(problem: Problem, config: PlannerConfig) -> None:
+    """Raise ConfigError if ``config.forbid`` or ``allow`` names an action or tag the problem lacks."""
+    valid = {a.name for a in problem.actions} | set(problem.tag_order)
+    for field_name in ("forbid", "allow"):
+        unknown = sorted(set(getattr(config, field_name) or ()) - valid)
+        if unknown:
+            raise ConfigError(f"{field_name} names {unknown}, which {problem.name} does not have; valid: "
+                              f"{sorted(valid)}")
 
 
 @dataclass(frozen=True)
@@ -210,8 +245,12 @@ class PlanResult:
 
 
 def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
-    """Plan ``problem``; never raises for an infeasible problem (found=False with reasons)."""
+    """Plan ``problem``; never raises for an infeasible problem (found=False with reasons).
+    Raises ConfigError for a forbid/allow name the problem does not have."""
     config = config or PlannerConfig()
+    if not isinstance(config, PlannerConfig):
+        raise ConfigError(f"config must be a PlannerConfig, got {config!r}")
+    check_names(problem, config)
     t_start = time.perf_counter()
     times = {"setup": 0.0, "search+precheck": 0.0, "nlp": 0.0, "robustness": 0.0}
     functions = {arm.name: keyframes.ArmFunctions(arm) for arm in problem.arms}
