@@ -428,6 +428,11 @@ def run_batch(specs: Iterable[RunSpec], worker: Callable[[Any], Mapping], path: 
                 raise WorkersLost(f"{path}: {lost}; {len(written)} of {len(todo)} run(s) finished and written, "
                                   f"{len(todo) - len(written)} not run; restart the workers and rerun the same "
                                   "command to resume", summary) from None
+            except KeyboardInterrupt:   # Ctrl-C: do not wait for the runs in flight; the rows written stay
+                if own:
+                    pool.shutdown(wait=False, cancel_futures=True)
+                    own = False
+                raise
             finally:
                 if own:
                     pool.shutdown(wait=True, cancel_futures=True)
