@@ -21,7 +21,6 @@ import math
 import os
 import signal
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -116,25 +115,13 @@ def _write(out: Path, problem, result: PlanResult, config: PlannerConfig) -> lis
     files written."""
     from lgp.plan_file import load_plan, save_plan
     from lgp.viewer import write_plan_html
-    from robots.draw import draw_keyframes
+    from robots.draw import draw_plan
 
     written = [save_plan(out / "plan.json", problem, result, config)]
     if result.found:
         written.append(write_plan_html(load_plan(written[0]), out / "plan.html"))
-    current = {arm.name: arm.q_home for arm in problem.arms}
-    keyframes, titles, objects = [], [], []
-    for step in result.steps:
-        if step.configurations:
-            current = {**current, **step.configurations}
-            keyframes.append(dict(current))
-            titles.append(f"{step.index + 1}. {step.action}")
-            objects.append([replace(c, T_world_cylinder=T @ c.T_world_cylinder)
-                            for obj, T in step.object_poses.items()
-                            for c in problem.object_shapes.get(obj, ())])
-    if keyframes:
-        draw_keyframes(problem.arms, keyframes, problem.boxes, problem.cylinders, out / "keyframes.png", titles,
-                       panel_objects=objects)
-        written.append(out / "keyframes.png")
+    if result.steps:
+        written.append(draw_plan(problem, result, out / "keyframes.png").path)
     return written
 
 

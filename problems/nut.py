@@ -485,7 +485,7 @@ def _actions(arms: tuple[str, ...], weights: tuple[str, ...]) -> list[GroundActi
 
 
 # ----------------------------------------------------------------------------- problem
-def problem(*, arms: int = 1, weights_kg=(0.5, 1.0, 2.0, 3.0, 4.5), nut_torque_nm: float = 3.0,
+def problem(*, arms: int = 1, weights_kg=(0.5, 1.0, 2.0, 3.0, 4.5), nut_torque_nm: float = NutParams.nut_torque_nm,
             name: str = "nut", beam_xy_m: tuple[float, float] | None = None,
             spanner_xy_m: tuple[float, float] | None = None, weights_xy_m=None, **overrides) -> Problem:
     """The nut problem; ``overrides`` are NutParams fields (e.g. ``beam_mu=0.3``).
