@@ -265,9 +265,8 @@ def _check_flags(args) -> None:
     for name, domain in DOMAIN_FLAGS.items():
         value = getattr(args, name)
         if value not in (None, False) and args.target != domain:
-            raise ConfigError(f"--{name.replace('_', '-')} applies to the {domain} domain only, not to {args.target} "
-                              "(set it in the problem file)" if file_target else
-                              f"--{name.replace('_', '-')} applies to the {domain} domain only, not to {args.target}")
+            raise ConfigError(f"--{name.replace('_', '-')} applies to the {domain} domain only, not to {args.target}"
+                              + (" (set it in the problem file)" if file_target else ""))
     if file_target and args.arms is not None:
         raise ConfigError(f"--arms does not apply to a problem file ({args.target}): set arms in the file")
     if not file_target and args.scenario is not None:

@@ -96,6 +96,9 @@ class Chain:
     loads: tuple[Load, ...] = ()
     driven_by: str | None = None
     drive_sign: float = 1.0
+    carries: str | None = None
+    """The object whose weight this chain holds up (a lift), if any: its smallest margin is how
+    much inertial load the carrying moves may add (``Step.load_margins``)."""
 
     def joint_wrenches(self, values: Values, with_kinematics: bool = True,
                        wrench_offset=None) -> dict[str, object]:

@@ -45,8 +45,6 @@ CONVENTIONS = {
     "wrenches": "[fx, fy, fz, mx, my, mz] in the frame of the chain joint that names them",
     "joints": "joint vectors follow the arm's joint_names; finger width is the gap between the fingers",
 }
-FORCEFUL_KINDS = ("twist",)
-"""Action-name fragments of the forceful actions executed by the impedance controller."""
 RAMP_S, HOLD_S = 0.3, 0.8
 """Impedance segment: the target offset ramps in over RAMP_S and holds for HOLD_S [s]."""
 
@@ -112,24 +110,19 @@ def _config_record(config) -> dict:
     return out
 
 
-def _impedance_segment(step, arm: str) -> dict | None:
-    wrench = step.wrenches.get(f"twist {arm}: joint torques {arm}")
-    if wrench is None:
-        return None
+def _impedance_segment(arm: str, wrench) -> dict:
     stiffness = np.array([DEFAULT_KP_TRANSLATION] * 3 + [DEFAULT_KP_ROTATION] * 3)
+    wrench = np.asarray(wrench, dtype=float)
     return {"kind": "cartesian_impedance", "arm": arm, "frame": "tcp", "stiffness": stiffness,
-            "damping": damping_from_stiffness(stiffness), "wrench_tcp": np.asarray(wrench),
-            "target_offset_tcp": np.asarray(wrench) / stiffness, "ramp_s": RAMP_S, "hold_s": HOLD_S,
+            "damping": damping_from_stiffness(stiffness), "wrench_tcp": wrench,
+            "target_offset_tcp": wrench / stiffness, "ramp_s": RAMP_S, "hold_s": HOLD_S,
             "duration_s": RAMP_S + HOLD_S}
 
 
 def _step_records(problem, result) -> list[dict]:
     by_step = {seg.step: (seg, traj) for seg, traj in zip(result.paths, result.trajectories, strict=False)}
-    labels = {a.label: a for a in problem.actions}
     out = []
     for step in result.steps:
-        act = labels.get(step.action)
-        arm = act.args[0] if act is not None and act.args else None
         record = {"index": step.index, "action": step.action, "params": step.params,
                   "configurations_rad": step.configurations, "object_poses": step.object_poses,
                   "margins": step.margins, "wrenches": step.wrenches, "probability": step.probability,
@@ -139,12 +132,14 @@ def _step_records(problem, result) -> list[dict]:
             record["trajectory"] = None if trajectory is None else {
                 "arm": segment.arm, "t_s": trajectory.t_s, "q_rad": trajectory.q, "qd_rad_s": trajectory.qd,
                 "finger_width_m": 2.0 * segment.opening_m, "duration_s": trajectory.duration_s}
-        if act is not None and any(k in act.name for k in FORCEFUL_KINDS):
-            record["controller"] = _impedance_segment(step, arm)
-        if act is not None and act.name in ("pick", "robot_fixture", "grasp_twist", "place"):
-            grip = problem.arm(arm).grip_force_n
-            record["gripper"] = ({"arm": arm, "command": "open", "width_m": 0.08, "force_n": 0.0}
-                                 if act.name == "place" else {"arm": arm, "command": "grasp", "force_n": grip})
+        for arm, wrench in step.arm_wrenches.items():   # a forceful action: the arm's impedance segment
+            record["controller"] = _impedance_segment(arm, wrench)
+        for arm, travel in step.grasps.items():
+            record["gripper"] = {"arm": arm, "command": "grasp", "width_m": 2.0 * travel,
+                                 "force_n": problem.arm(arm).grip_force_n}
+        for arm in step.releases:
+            record["gripper"] = {"arm": arm, "command": "open", "width_m": 2.0 * problem.arm(arm).finger_max_opening_m,
+                                 "force_n": 0.0}
         out.append(record)
     return out
 

@@ -28,6 +28,7 @@ from lgp.chains import frame_angle_values
 from lgp.errors import ConfigError, LgpError, ModelError
 from lgp.geometry import centroid_m
 from lgp.logic import Skeleton, enumerate_skeletons
+from lgp.mechanics.beam import G_STANDARD
 from lgp.nlp import keyframes
 from lgp.nlp.paths import PathSegment, plan_paths
 from lgp.precheck import GRID_POINTS, check_action
@@ -35,7 +36,7 @@ from lgp.problem import Problem
 from lgp.robustness import ParamKind, PerturbationSizes
 from lgp.sim.plan_replay import MujocoReplay, MujocoReplayConfig, replay_plan_mujoco
 from lgp.timing import PANDA_ACCELERATION_LIMITS_RAD_S2, Limits, Payload, TimedTrajectory, time_path
-from lgp.verify import G_MPS2, Verification, verify
+from lgp.verify import Verification, verify
 
 log = logging.getLogger(__name__)
 
@@ -143,6 +144,14 @@ class Step:
     """Movable object -> T_world_object (4x4) [m] after this step."""
     probability: float | None = None
     cost: float | None = None
+    load_margins: dict = field(default_factory=dict)
+    """Object -> smallest margin of the chain lifting it at this step (``Chain.carries``)."""
+    arm_wrenches: dict = field(default_factory=dict)
+    """Arm -> the wrench it exerts at its TCP, in TCP axes [N, N·m] (forceful steps: its robot joint)."""
+    grasps: dict = field(default_factory=dict)
+    """Arm -> finger travel [m] of the fingers closing on an object at this step."""
+    releases: tuple = ()
+    """Arms that let go of a held object at this step."""
 
 
 @dataclass(frozen=True)
@@ -414,12 +423,11 @@ def _carry_acceleration_scale(arm, segment, steps) -> float:
     """Joint acceleration scale in (0, 1] keeping a carried load's inertia within its grasp: from
     the smallest grasp margin of the arm's lift chains among the plan's steps before the move."""
     held = [obj for obj, (arm, _) in (segment.world.held.items() if segment.world else ()) if arm == segment.arm]
-    margins = [m for s in steps if s.index < segment.step for label, m in s.margins.items()
-               if any(label.startswith(f"lift {obj}: grasp {segment.arm} on {obj}") for obj in held)]
+    margins = [s.load_margins[obj] for s in steps if s.index < segment.step for obj in held if obj in s.load_margins]
     if not margins:
         return 1.0
     margin = min(margins[-1], 1.0 - 1e-9)
-    allowed_mps2 = G_MPS2 * (1.0 / math.sqrt(1.0 - max(margin, 0.0)) - 1.0)
+    allowed_mps2 = G_STANDARD * (1.0 / math.sqrt(1.0 - max(margin, 0.0)) - 1.0)
     nominal_mps2 = REACH_M * float(np.max(PANDA_ACCELERATION_LIMITS_RAD_S2))
     return float(np.clip(allowed_mps2 / nominal_mps2, 0.02, 1.0))
 
@@ -598,7 +606,7 @@ def _score(problem, skeleton, nlp, solution, choices, config):
         params.update({keyframes.variable_step(k)[0]: v for k, v in solution.params.items()
                        if keyframes.variable_step(k)[1] == step and not k.startswith(keyframes.AUX_PREFIX)})
         configs = {arm: q for (s, arm), q in solution.configurations.items() if s == step}
-        margins, wrenches, probability, cost = {}, {}, None, None
+        margins, wrenches, probability, cost, loads, exerted = {}, {}, None, None, {}, {}
         if sem.forceful:
             symbolic = nlp.chain_values.get(step, {})
             keys = [k for k, v in symbolic.items() if isinstance(v, ca.SX | ca.MX)]
@@ -609,9 +617,17 @@ def _score(problem, skeleton, nlp, solution, choices, config):
             values = {k: (np.array(v) if isinstance(v, ca.DM) else v) for k, v in values.items()}
             step_values[step] = values
             for chain in sem.chains:
-                margins.update({k: float(np.min(v)) for k, v in chain.margins(values).items()})
+                chain_margins = {k: float(np.min(v)) for k, v in chain.margins(values).items()}
+                margins.update(chain_margins)
+                joint_wrenches = chain.joint_wrenches(values)
                 wrenches.update({f"{chain.name}: {k}": np.asarray(w, dtype=float).ravel()
-                                 for k, w in chain.joint_wrenches(values).items()})
+                                 for k, w in joint_wrenches.items()})
+                if chain.carries is not None:
+                    loads[chain.carries] = min(chain_margins.values())
+                if chain.driven_by is not None and chain.drive_sign > 0:   # the arm's own chain
+                    robot = [j for j in chain.joints if j.needs_kinematics and j.label in joint_wrenches]
+                    if robot:
+                        exerted[chain.driven_by] = np.asarray(joint_wrenches[robot[-1].label], dtype=float).ravel()
             estimate = _monte_carlo(sem, values, config, with_kinematics=True, step=step)
             probability, cost = estimate.probability, estimate.cost
             total_cost += cost
@@ -621,6 +637,9 @@ def _score(problem, skeleton, nlp, solution, choices, config):
         if len(objects) == 1:
             evaluated = [evaluated]
         poses = {obj: np.array(T) for obj, T in zip(objects, evaluated, strict=True)}
+        grasps = {arm: travel for s, arm, _, travel in nlp.grasps if s == step}
+        releases = tuple(arm for s, kind, _, arm, _ in nlp.object_events if s == step and kind == "detach")
         steps.append(Step(step, act.label, params, configs, margins, wrenches=wrenches, object_poses=poses,
-                          probability=probability, cost=cost))
+                          probability=probability, cost=cost, load_margins=loads, arm_wrenches=exerted,
+                          grasps=grasps, releases=releases))
     return tuple(steps), total_cost, total_probability, step_values

@@ -25,6 +25,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
+from lgp.mechanics.beam import G_STANDARD
 from lgp.nlp.paths import arm_timeline
 from lgp.verify_motion import MotionCheck, check_plan
 
@@ -88,10 +89,6 @@ def _pinocchio_values(arm, q, T_world_task) -> dict:
     return out
 
 
-G_MPS2 = 9.81
-"""Gravitational acceleration [m/s²]."""
-
-
 def payload_torques(arm, q, T_tcp_obj: np.ndarray, mass_kg: float, com_obj_m: np.ndarray) -> np.ndarray:
     """Static joint torques [N·m] of ``arm`` at ``q`` holding an object of ``mass_kg`` [kg] whose
     centre of mass is ``com_obj_m`` in its frame, grasped at ``T_tcp_obj``: Pinocchio's gravity
@@ -105,7 +102,7 @@ def payload_torques(arm, q, T_tcp_obj: np.ndarray, mass_kg: float, com_obj_m: np
     J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
     T_world_tcp = data.oMf[fid].homogeneous
     r = T_world_tcp[:3, :3] @ (T_tcp_obj[:3, :3] @ com_obj_m + T_tcp_obj[:3, 3])
-    force = np.array([0.0, 0.0, mass_kg * G_MPS2])
+    force = np.array([0.0, 0.0, mass_kg * G_STANDARD])
     return pin.computeGeneralizedGravity(model, data, q) + J.T @ np.concatenate([force, np.cross(r, force)])
 
 

@@ -278,7 +278,8 @@ def _lift_chain(arm: str, obj: str, p: BottleParams, effort: np.ndarray) -> Chai
     joints = (common.grasp_joint(f"grasp {arm} on {obj}", _actual_tcp_or(f"T_task_tcp:{arm}", grasp),
                                  "finger_mu", "pad_radius", "grip", width, p.grasp_model),
               common.robot_joint(arm, effort))
-    return Chain(f"lift {obj}", lambda v: -gravity_wrench(LIFTED_MASS[obj])(v), joints)
+    return Chain(f"lift {obj}", lambda v: -gravity_wrench(LIFTED_MASS[obj])(v), joints,
+                 carries=obj)
 
 
 def physical_values(p: BottleParams) -> dict[str, float]:

@@ -418,7 +418,7 @@ def weight_pick_chain(arm: str, weight: str, p: NutParams, effort: np.ndarray, m
     joints = (common.grasp_joint(f"grasp {arm} on {weight}", tcp, "finger_mu", "pad_radius", "grip", "weight_width",
                                  p.grasp_model),
               _robot_joint(arm, effort))
-    return Chain(f"lift {weight}", lambda v: -gravity_wrench("weight_mass")(v), joints)
+    return Chain(f"lift {weight}", lambda v: -gravity_wrench("weight_mass")(v), joints, carries=weight)
 
 
 def physical_values(p: NutParams, weight_mass_kg: float = 0.0) -> dict[str, object]:

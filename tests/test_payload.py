@@ -51,3 +51,18 @@ def test_heavier_load_needs_more_torque_and_a_planted_overload_exceeds_the_limit
     assert np.linalg.norm(light - empty) > 1.0            # a 1 kg load at 0.45 m: several N·m
     overload = payload_torques(arm, q, T, 60.0, np.zeros(3))   # 60 kg: far beyond the Panda's 3 kg
     assert np.any(np.abs(overload) > arm.model.effortLimit)
+
+
+@pytest.mark.slow
+def test_verification_catches_a_load_the_arm_cannot_carry():
+    """Planted fault: the same one-arm mat plan, but the verification told the bottle weighs 60 kg:
+    every candidate that carries it fails the payload check, naming the joint."""
+    import dataclasses
+
+    from lgp.planner import PlannerConfig, solve
+    from problems import bottle
+
+    problem = dataclasses.replace(bottle.problem(arms=1), object_masses_kg={"bottle": 60.0, "tool": 0.2})
+    result = solve(problem, PlannerConfig(max_length=8, time_budget_s=60))
+    failed = [r for r in result.records if r.outcome == "verification_failed"]
+    assert failed and "carrying bottle (60 kg) needs joint" in failed[0].reason
