@@ -1,11 +1,13 @@
 """Command line: ``python -m lgp solve bottle|nut|FILE.toml [options]``, ``python -m lgp batch
 EXPERIMENT.toml [--workers N] [--scheduler ADDRESS]``, ``python -m lgp sweep robustness`` and
-``python -m lgp plot`` and ``python -m lgp validate-robustness``.
+``python -m lgp plot``, ``python -m lgp validate-robustness``, ``python -m lgp show PLAN.json`` and
+``python -m lgp replay PLAN.json``.
 
 Prints a readable summary (strategy, steps, cost, Pr, times, why other strategies failed) and,
 with ``--out DIR``, writes the plan file (``lgp.plan_file``), its 3D animation ``plan.html``
 (``lgp.viewer``; ``python -m lgp show plan.json`` makes it from a file) and a PNG of its
-keyframes. ``solve`` simulates every candidate plan in MuJoCo unless ``--no-replay``.
+keyframes. ``solve`` simulates every candidate plan in MuJoCo unless ``--no-replay``; ``replay``
+simulates a plan file's plan again from the file alone and compares it with the file's record.
 
 Exit codes: 0 a plan that passed every check (the MuJoCo replay unless --no-replay); 1 no plan
 (the summary gives the reason per strategy); 2 bad input (one line naming the field); 3 a plan
@@ -26,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from lgp.errors import ConfigError, LgpError
-from lgp.planner import PlannerConfig, PlanResult, solve
+from lgp.planner import DynamicCheck, PlannerConfig, PlanResult, solve
 
 EXIT_NOT_REPLAYED = 3
 """Exit code of ``solve`` when the returned plan could not be simulated (not modelled)."""
@@ -218,6 +220,28 @@ def _show(args) -> int:
     return 0
 
 
+def _replay(args) -> int:
+    from lgp.plan_file import save_document
+    from lgp.plan_reload import differences, replay_plan_file
+
+    print(f"replaying {args.plan} in MuJoCo", flush=True)
+    report, recorded = replay_plan_file(args.plan)
+    status = "passed" if report.passed else "failed"
+    check = DynamicCheck("mujoco", status, "" if report.passed else str(report.first_failure), report)
+    print(_replay_summary(check))
+    if recorded is None or recorded["status"] == "not_modelled":
+        print("the file holds no replay of this plan to compare with")
+    else:
+        changed = differences(report, recorded)
+        print("same as the replay recorded in the file" if not changed else
+              f"DIFFERS from the replay recorded in the file in {len(changed)} value(s):\n  " + "\n  ".join(changed))
+    if args.report is not None:
+        from lgp.plan_file import replay_record
+
+        print(f"wrote {save_document(args.report, replay_record(check))}")
+    return EXIT_OK if report.passed else EXIT_NOT_REPLAYED
+
+
 def _add_experiment_commands(sub) -> None:
     p = sub.add_parser("batch", help="run an experiment grid (resumable; one CSV row per run)")
     p.add_argument("experiment", type=Path, help="experiment .toml (e.g. results/experiments/table1.toml)")
@@ -243,6 +267,10 @@ def _add_experiment_commands(sub) -> None:
     p.add_argument("plan", type=Path, help="a plan.json written by solve --out")
     p.add_argument("--out", type=Path, help="HTML file (default: the plan's name with .html)")
     p.set_defaults(run=_show)
+    p = sub.add_parser("replay", help="simulate a plan.json in MuJoCo from the file alone (exit 0 passed, 3 failed)")
+    p.add_argument("plan", type=Path, help="a plan.json written by solve --out")
+    p.add_argument("--report", type=Path, help="also write the replay record (the file's replay format) here")
+    p.set_defaults(run=_replay)
     p = sub.add_parser("plot", help="figures from the result tables (never runs the planner)")
     p.add_argument("--runs", type=Path, default=Path("results/table1_runs.csv"))
     p.add_argument("--robustness", type=Path, default=Path("results/robustness.csv"))

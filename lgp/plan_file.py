@@ -36,7 +36,7 @@ from lgp.mechanics.impedance import DEFAULT_KP_ROTATION, DEFAULT_KP_TRANSLATION,
 from lgp.types import Box
 
 SCHEMA_NAME = "lgp-plan"
-SCHEMA_VERSION = "1.0"
+SCHEMA_VERSION = "1.1"
 SCHEMA_PATH = Path(__file__).parent / "schemas" / "plan.schema.json"
 CONVENTIONS = {
     "units": {"length": "m", "angle": "rad", "time": "s", "force": "N", "torque": "N·m", "mass": "kg"},
@@ -45,8 +45,6 @@ CONVENTIONS = {
     "wrenches": "[fx, fy, fz, mx, my, mz] in the frame of the chain joint that names them",
     "joints": "joint vectors follow the arm's joint_names; finger width is the gap between the fingers",
 }
-RAMP_S, HOLD_S = 0.3, 0.8
-"""Impedance segment: the target offset ramps in over RAMP_S and holds for HOLD_S [s]."""
 
 
 class PlanFileError(LgpError):
@@ -85,6 +83,7 @@ def _problem_record(problem) -> dict:
     params = getattr(problem.semantics, "params", None)
     domain = dataclasses.asdict(params) if dataclasses.is_dataclass(params) else {}
     return {"name": problem.name, "description": problem.description, "parameters": domain,
+            "recipe": dict(problem.recipe),
             "objects": {k: np.asarray(v) for k, v in problem.objects.items()},
             "object_shapes": {k: [_shape_record(shape) for shape in shapes]
                               for k, shapes in problem.object_shapes.items()},
@@ -110,30 +109,39 @@ def _config_record(config) -> dict:
     return out
 
 
-def _impedance_segment(arm: str, wrench) -> dict:
+def _impedance_segment(arm: str, wrench, replay) -> dict:
+    """The forceful action as a Cartesian impedance segment, timed as the replay runs it
+    (``replay``: the planner's ``MujocoReplayConfig``): the target offset ``w / K`` ramps in over
+    ``ramp_s``, the target then turns by ``twist_angle_rad`` about the twisted part's axis over
+    ``twist_s``, holds for ``hold_s`` and the offset ramps out over ``unload_s``."""
     stiffness = np.array([DEFAULT_KP_TRANSLATION] * 3 + [DEFAULT_KP_ROTATION] * 3)
     wrench = np.asarray(wrench, dtype=float)
     return {"kind": "cartesian_impedance", "arm": arm, "frame": "tcp", "stiffness": stiffness,
             "damping": damping_from_stiffness(stiffness), "wrench_tcp": wrench,
-            "target_offset_tcp": wrench / stiffness, "ramp_s": RAMP_S, "hold_s": HOLD_S,
-            "duration_s": RAMP_S + HOLD_S}
+            "target_offset_tcp": wrench / stiffness, "ramp_s": replay.ramp_s, "twist_s": replay.twist_s,
+            "twist_angle_rad": replay.twist_angle_rad, "hold_s": replay.hold_s, "unload_s": replay.unload_s,
+            "duration_s": replay.ramp_s + replay.twist_s + replay.hold_s + replay.unload_s}
 
 
-def _step_records(problem, result) -> list[dict]:
+def _step_records(problem, result, config) -> list[dict]:
     by_step = {seg.step: (seg, traj) for seg, traj in zip(result.paths, result.trajectories, strict=False)}
     out = []
     for step in result.steps:
         record = {"index": step.index, "action": step.action, "params": step.params,
                   "configurations_rad": step.configurations, "object_poses": step.object_poses,
                   "margins": step.margins, "wrenches": step.wrenches, "probability": step.probability,
-                  "cost": step.cost, "trajectory": None, "controller": None, "gripper": None}
+                  "cost": step.cost, "arm_wrenches": step.arm_wrenches, "grasps": step.grasps,
+                  "releases": list(step.releases), "trajectory": None, "controller": None, "gripper": None}
         if step.index in by_step:
             segment, trajectory = by_step[step.index]
+            retreat, approach = (segment.opening_m if w is None else w for w in segment.end_openings_m)
             record["trajectory"] = None if trajectory is None else {
-                "arm": segment.arm, "t_s": trajectory.t_s, "q_rad": trajectory.q, "qd_rad_s": trajectory.qd,
-                "finger_width_m": 2.0 * segment.opening_m, "duration_s": trajectory.duration_s}
+                "arm": segment.arm, "waypoints_rad": segment.waypoints, "t_s": trajectory.t_s,
+                "q_rad": trajectory.q, "qd_rad_s": trajectory.qd, "qdd_rad_s2": trajectory.qdd,
+                "finger_width_m": 2.0 * segment.opening_m, "retreat_finger_width_m": 2.0 * retreat,
+                "approach_finger_width_m": 2.0 * approach, "duration_s": trajectory.duration_s}
         for arm, wrench in step.arm_wrenches.items():   # a forceful action: the arm's impedance segment
-            record["controller"] = _impedance_segment(arm, wrench)
+            record["controller"] = _impedance_segment(arm, wrench, config.replay_config)
         for arm, travel in step.grasps.items():
             record["gripper"] = {"arm": arm, "command": "grasp", "width_m": 2.0 * travel,
                                  "force_n": problem.arm(arm).grip_force_n}
@@ -161,16 +169,23 @@ def plan_document(problem, result, config) -> dict:
         "verification": None if verification is None else {
             "passed": verification.passed, "failures": list(verification.failures), "checks": verification.checks,
             "min_clearance_m": verification.min_clearance_m},
-        "replay": None if replay is None else {
-            "engine": replay.engine, "status": replay.status, "passed": replay.passed, "reason": replay.reason,
-            "steps": [] if replay.report is None else [dataclasses.asdict(s) for s in replay.report.steps]},
-        "steps": _step_records(problem, result),
+        "replay": None if replay is None else replay_record(replay),
+        "steps": _step_records(problem, result, config),
         "skeletons": [{"strategy": r.strategy, "actions": list(r.actions), "outcome": r.outcome,
                        "reason": r.reason, "cost": r.cost, "probability": r.probability, "time_s": r.time_s}
                       for r in result.records],
         "times_s": result.times_s,
     }
     return _clean(doc)
+
+
+def replay_record(check) -> dict:
+    """The plan file's record of a dynamic check (``lgp.planner.DynamicCheck``)."""
+    report = check.report
+    return _clean({"engine": check.engine, "status": check.status, "passed": check.passed, "reason": check.reason,
+                   "sim_time_s": math.nan if report is None else report.sim_time_s,
+                   "wall_time_s": math.nan if report is None else report.wall_time_s,
+                   "steps": [] if report is None else [dataclasses.asdict(s) for s in report.steps]})
 
 
 def _schema() -> dict:
@@ -219,5 +234,8 @@ def load_plan(path: str | Path) -> dict:
         raise PlanFileError(f"cannot read plan file {path}: {err}") from None
     if not isinstance(doc, dict) or doc.get("schema") != SCHEMA_NAME:
         raise PlanFileError(f"{path} is not an {SCHEMA_NAME} file (no \"schema\": \"{SCHEMA_NAME}\")")
+    if doc.get("schema_version") != SCHEMA_VERSION:
+        raise PlanFileError(f"{path}: schema_version is {doc.get('schema_version')!r}, this version of the package "
+                            f"reads {SCHEMA_VERSION!r} (solve the problem again to write the file anew)")
     validate_document(doc)
     return doc

@@ -35,7 +35,14 @@ from lgp.precheck import GRID_POINTS, check_action
 from lgp.problem import Problem
 from lgp.robustness import ParamKind, PerturbationSizes
 from lgp.sim.plan_replay import MujocoReplay, MujocoReplayConfig, replay_plan_mujoco
-from lgp.timing import PANDA_ACCELERATION_LIMITS_RAD_S2, Limits, Payload, TimedTrajectory, time_path
+from lgp.timing import (
+    PANDA_ACCELERATION_LIMITS_RAD_S2,
+    TORQUE_HEADROOM,
+    Limits,
+    Payload,
+    TimedTrajectory,
+    time_path,
+)
 from lgp.verify import Verification, verify
 
 log = logging.getLogger(__name__)
@@ -409,7 +416,7 @@ def _time_paths(problem: Problem, paths, times: dict, steps=()):
         payload = _payload(problem, segment)
         scale = _carry_acceleration_scale(arm, segment, steps) if payload is not None else 1.0
         try:
-            limits = Limits.from_arm(arm, acceleration_scale=scale)
+            limits = Limits.from_arm(arm, acceleration_scale=scale, effort_scale=TORQUE_HEADROOM)
             trajectories.append(time_path(arm, segment.waypoints, payload, limits,
                                           path_tolerance_rad=PATH_TOLERANCE_RAD))
         except LgpError as err:   # reported on the plan, never raised

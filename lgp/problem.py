@@ -96,6 +96,10 @@ class Problem:
     object_masses_kg: Mapping[str, float] = field(default_factory=dict)
     """Mass of each movable object an arm may carry [kg] (its centre of mass is the centroid of
     its shapes): the verification checks the joint torques with it wherever it is carried."""
+    recipe: Mapping[str, object] = field(default_factory=dict)
+    """The call that builds this problem again: ``{"factory": "module:function", "arguments":
+    {keyword: value}}`` with JSON-ready values (empty: the problem cannot be rebuilt, e.g. one
+    assembled by hand). A plan file records it, so ``python -m lgp replay`` rebuilds the world."""
 
     def arm(self, name: str) -> ArmModel:
         for arm in self.arms:

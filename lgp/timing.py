@@ -50,6 +50,12 @@ GRID_TOLERANCE = 0.005
 MAX_GRID_REFINEMENTS = 4
 
 
+TORQUE_HEADROOM = 0.9
+"""Share of each joint's torque limit a timed move may use [-]: the rest is left to the joint
+controller's feedback (a time-optimal move at the full limit saturates the moment it has to
+correct a tracking error)."""
+
+
 @dataclass(frozen=True, eq=False)
 class Payload:
     """An object held rigidly at the arm's tool frame: ``mass_kg`` >= 0 [kg], its centre of mass

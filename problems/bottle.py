@@ -277,7 +277,7 @@ def _lift_chain(arm: str, obj: str, p: BottleParams, effort: np.ndarray) -> Chai
     width = {"bottle": "neck_width", "tool": "tool_width", "cap": "cap_width"}[obj]
     joints = (common.grasp_joint(f"grasp {arm} on {obj}", _actual_tcp_or(f"T_task_tcp:{arm}", grasp),
                                  "finger_mu", "pad_radius", "grip", width, p.grasp_model),
-              common.robot_joint(arm, effort))
+              common.robot_joint(arm, common.CARRY_EFFORT_SHARE * effort))
     return Chain(f"lift {obj}", lambda v: -gravity_wrench(LIFTED_MASS[obj])(v), joints,
                  carries=obj)
 
@@ -381,7 +381,10 @@ def problem(*, arms: int = 1, mat: bool = True, bottle_on: str = "table", name: 
         actions=tuple(_actions(arm_names, surfaces)), semantics=semantics, tag_order=TAG_ORDER,
         description=f"bottle on {bottle_on}, table mu {params.table_mu}, {arms} arm(s), mat={mat}",
         object_shapes=_object_shapes(params),
-        object_masses_kg={"bottle": params.bottle_mass_kg + params.cap_mass_kg, "tool": params.tool_mass_kg})
+        object_masses_kg={"bottle": params.bottle_mass_kg + params.cap_mass_kg, "tool": params.tool_mass_kg},
+        recipe={"factory": "problems.bottle:problem", "arguments": {
+            "arms": arms, "mat": mat, "bottle_on": bottle_on, "name": name,
+            "bottle_xy_m": None if bottle_xy_m is None else [float(v) for v in bottle_xy_m], **overrides}})
 
 
 def _object_shapes(p: BottleParams) -> dict:

@@ -14,6 +14,7 @@ from lgp.chains import ChainJoint
 from lgp.errors import ProblemError
 from lgp.logic import Fact, GroundAction
 from lgp.mechanics import limit_surface, torque, two_pad
+from lgp.timing import TORQUE_HEADROOM
 
 GRASP_FROM_TCP = spatial.pose_from_rotation_translation(spatial.rotation_x(-np.pi / 2), np.zeros(3))
 """T_tcp_grasp: the lumped-grasp contact frame (z = closing axis = TCP y)."""
@@ -103,6 +104,12 @@ def push_joint(label: str, contact_frame, mu_key: str, radius_key: str) -> Chain
     def margin(values, wrench):
         return limit_surface.push_margin(wrench, values[mu_key], values[radius_key])
     return ChainJoint(label, contact_frame, margin)
+
+
+CARRY_EFFORT_SHARE = TORQUE_HEADROOM - 0.1
+"""Share of the effort limits the arm may use where it lifts a load (a pick's chain) [-]: below
+what a timed move may use (``lgp.timing.TORQUE_HEADROOM``), so the carry move that follows has
+torque to accelerate the load near the pick pose too."""
 
 
 def robot_joint(arm: str, effort_limits_nm: np.ndarray, include_gravity: bool = True) -> ChainJoint:

@@ -417,7 +417,7 @@ def weight_pick_chain(arm: str, weight: str, p: NutParams, effort: np.ndarray, m
     tcp = constant_pose(common.top_grasp(offset, np.pi / 2))   # closing along world x (see the keyframe)
     joints = (common.grasp_joint(f"grasp {arm} on {weight}", tcp, "finger_mu", "pad_radius", "grip", "weight_width",
                                  p.grasp_model),
-              _robot_joint(arm, effort))
+              _robot_joint(arm, common.CARRY_EFFORT_SHARE * effort))
     return Chain(f"lift {weight}", lambda v: -gravity_wrench("weight_mass")(v), joints, carries=weight)
 
 
@@ -518,7 +518,16 @@ def problem(*, arms: int = 1, weights_kg=(0.5, 1.0, 2.0, 3.0, 4.5), nut_torque_n
         description=f"nut torque {params.nut_torque_nm} N·m, {arms} arm(s), weights [{masses}] kg",
         object_shapes=_object_shapes(params, scene),
         object_masses_kg={"spanner": params.spanner_mass_kg, "beam": params.beam_mass_kg,
-                          **{w: float(m) for w, m in zip(weights, params.weights_kg, strict=True)}})
+                          **{w: float(m) for w, m in zip(weights, params.weights_kg, strict=True)}},
+        recipe={"factory": "problems.nut:problem", "arguments": {
+            "arms": arms, "weights_kg": [float(m) for m in params.weights_kg], "nut_torque_nm": nut_torque_nm,
+            "name": name, "beam_xy_m": _listed(beam_xy_m), "spanner_xy_m": _listed(spanner_xy_m),
+            "weights_xy_m": None if weights_xy_m is None else [_listed(xy) for xy in weights_xy_m], **overrides}})
+
+
+def _listed(xy) -> list[float] | None:
+    """An xy pair as a JSON-ready list (None stays None)."""
+    return None if xy is None else [float(v) for v in xy]
 
 
 def _check_arguments(arms, name, overrides) -> None:

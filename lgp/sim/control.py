@@ -140,12 +140,16 @@ class TrackingReport:
 class JointTrackingController:
     """PD + bias (+ inertia) feed-forward for one arm; clamps to its actuators' force range.
 
-    ``inertia_feedforward`` adds M(q) q̈_ref (always applied with inertia-scaled gains' PD)."""
+    ``inertia_feedforward`` adds M(q) q̈_ref (always applied with inertia-scaled gains' PD).
+    ``load`` (set while the arm carries an object, as a robot is told its payload): the body
+    and the planned mass [kg] whose weight the controller compensates, ``Jᵀ (0, 0, m g)`` at the
+    body's centre of mass through the hand's Jacobian."""
 
     model: mujoco.MjModel
     arm: PandaIndices
     gains: JointGains = DEFAULT_GAINS
     inertia_feedforward: bool = True
+    load: tuple[int, float] | None = None
     _steps: int = field(default=0, init=False)
     _max_error: np.ndarray = field(default_factory=lambda: np.zeros(7), init=False)
     _saturated_steps: np.ndarray = field(default_factory=lambda: np.zeros(7), init=False)
@@ -156,6 +160,8 @@ class JointTrackingController:
         self._kd = np.asarray(self.gains.kd, dtype=float)
         self._acc_full = np.zeros(self.model.nv)
         self._m_acc = np.zeros(self.model.nv)
+        self._hand_body = int(self.model.site_bodyid[self.arm.tcp_site_id])
+        self._jacp = np.zeros((3, self.model.nv))
 
     def reset(self) -> None:
         self._steps = 0
@@ -176,6 +182,10 @@ class JointTrackingController:
             tau += self._m_acc[dofs]
         if not self.gains.inertia_scaled:
             tau += pd
+        if self.load is not None:
+            body, mass_kg = self.load
+            mujoco.mj_jac(self.model, data, self._jacp, None, data.subtree_com[body], self._hand_body)
+            tau += self._jacp[2, dofs] * (mass_kg * -float(self.model.opt.gravity[2]))
         limit = self.arm.effort_limits_nm
         self._steps += 1
         np.maximum(self._max_error, np.abs(error), out=self._max_error)

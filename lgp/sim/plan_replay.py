@@ -111,7 +111,10 @@ class MujocoReplayConfig:
     blend_s: float = 0.4
     ramp_s: float = 0.3
     twist_angle_rad: float = math.radians(20.0)
-    twist_s: float = 0.8
+    twist_s: float = 4.0
+    """Duration of the twist [s] (20° at 5°/s): quasi-static, as the plan's mechanics assume. At
+    0.8 s the nut's break-away adds a lateral push that the 4.5 kg weight's SP+WF plan at 2 N·m
+    (beam margin 0.14) cannot hold: the beam slips 23 mm; at 2 s it still slips 5 mm."""
     hold_s: float = 0.3
     unload_s: float = 0.2
     lift_m: float = 0.05
@@ -643,11 +646,14 @@ def _move(runner: _Runner, i, step, act, later, path, t0) -> StepReport:
     runner.refs[arm] = sampled
     duration = traj.duration_s + 0.05
     if holding:   # the surface it is set down on may be touched in the approach's last APPROACH_SHARE
+        body = runner.held[arm]
+        runner.joint[arm].load = (body, float(runner.problem.object_masses_kg.get(runner._object_of(body), 0.0)))
         early = (1.0 - APPROACH_SHARE) * traj.duration_s
         runner.run(early)
         runner.watch.declared |= surfaces
         runner.refs[arm] = _Shifted(sampled, int(round(early / runner.dt)))
         runner.run(duration - early)
+        runner.joint[arm].load = None
     else:
         runner.fingers[arm] = ("open", float(retreat))
         half = 0.5 * traj.duration_s
@@ -715,10 +721,10 @@ def _grasp(runner: _Runner, i, step, act, later, t0) -> StepReport:
 
 
 def _planned_arm_wrench(step, arm: str) -> np.ndarray:
-    key = f"twist {arm}: joint torques {arm}"
-    if key not in step.wrenches:
-        raise ModelError(f"step {step.index} {step.action} has no planned wrench '{key}'")
-    return np.asarray(step.wrenches[key], dtype=float)
+    """The wrench the plan has ``arm`` exert at its TCP in this step, TCP axes [N, N·m]."""
+    if arm not in step.arm_wrenches:
+        raise ModelError(f"step {step.index} {step.action} plans no wrench of {arm} at its TCP")
+    return np.asarray(step.arm_wrenches[arm], dtype=float)
 
 
 def _twist_relied(runner: _Runner, act, part_geoms: set) -> None:
