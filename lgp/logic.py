@@ -115,15 +115,20 @@ def enumerate_skeletons(
 ) -> Iterator[Skeleton]:
     """Yield goal-reaching skeletons breadth-first (shortest first), up to ``max_length`` steps.
 
-    ``forbid`` removes actions by name or tag; ``allow``, when given, keeps only actions whose
-    name or a tag is in it (plus the generic ones named there). Each distinct state sequence is
+    ``forbid`` removes actions by name or tag; ``allow``, when given, keeps the actions it names
+    and the tagged actions all of whose tags it lists; untagged actions (moves, picks) stay unless
+    it names actions, then only the named ones do. Each distinct state sequence is
     yielded at most once; within one length, order follows the order of ``actions``.
     """
     if max_length < 1:
         raise ConfigError(f"max_length must be >= 1, got {max_length}")
     usable = [a for a in actions if not a.excluded_by(frozenset(forbid))]
     if allow is not None:
-        usable = [a for a in usable if a.excluded_by(frozenset(allow))]
+        allow = frozenset(allow)
+        names_actions = any(a.name in allow for a in usable)
+        usable = [a for a in usable if a.name in allow
+                  or (a.tags and all(tag in allow for tag in a.tags))
+                  or (not a.tags and not names_actions)]
     frontier: deque[tuple[tuple[GroundAction, ...], tuple[State, ...]]] = deque([((), (initial,))])
     seen_sequences: set[tuple[State, ...]] = set()
     while frontier:

@@ -70,7 +70,8 @@ class PlannerConfig:
     replay_world: dict = field(default_factory=dict)  # physical values the simulated world uses instead of the
                                       # problem's (e.g. {"mat_mu": 0.3}: a world that differs from the model)
     forbid: frozenset = frozenset()   # action names or strategy tags never used
-    allow: frozenset | None = None    # if given, only these action names or tags are used
+    allow: frozenset | None = None    # if given: only tagged actions all of whose tags are listed (and untagged
+                                      # ones, unless it lists action names: then only those)
     perturbations: PerturbationSizes = field(default_factory=PerturbationSizes)
 
     def __post_init__(self):

@@ -312,10 +312,10 @@ def _actions(arms: tuple[str, ...], surfaces: tuple[str, ...]) -> list[GroundAct
     acts: list[GroundAction] = []
     for r in arms:
         acts.append(action("move", (r,), pre=[fact("hand_empty", r)], pre_not=[fact("ready", r)],
-                           add=[fact("ready", r)]))
+                           add=[fact("ready", r)], delete=[fact("at_cap", r)]))
         for obj in ("bottle", "tool"):
             acts.append(action("move_holding", (r, obj), pre=[fact("holding", r, obj)],
-                               pre_not=[fact("ready", r)], add=[fact("ready", r)]))
+                               pre_not=[fact("ready", r)], add=[fact("ready", r)], delete=[fact("at_cap", r)]))
         ready_empty = [fact("ready", r), fact("hand_empty", r)]
         for s in surfaces:
             acts.append(action("pick", (r, "bottle", s), pre=ready_empty + [fact("on", "bottle", s)],
@@ -332,7 +332,9 @@ def _actions(arms: tuple[str, ...], surfaces: tuple[str, ...]) -> list[GroundAct
         acts.append(action("place", (r, "tool", "table"), pre=[fact("ready", r), fact("holding", r, "tool")],
                            add=[fact("on", "tool", "table"), fact("hand_empty", r)],
                            delete=[fact("ready", r), fact("holding", r, "tool")]))
+        # the cap is occupied while the hand (or tool) that twisted it is still there
         acts.append(action("pick", (r, "cap", "bottle"), pre=ready_empty + [fact("twisted", "bottle")],
+                           pre_not=[fact("at_cap", o) for o in arms if o != r],
                            add=[fact("holding", r, "cap"), fact("cap_removed")], delete=ready_empty))
         for s in surfaces:
             acts.append(action("robot_fixture", (r, "bottle", s), pre=ready_empty + [fact("on", "bottle", s)],
@@ -347,7 +349,7 @@ def _actions(arms: tuple[str, ...], surfaces: tuple[str, ...]) -> list[GroundAct
             for fixture, pre, ftag in fixtures:
                 acts.append(action(kind, (r, "bottle", fixture), pre=base + pre,
                                    pre_not=[fact("twisted", "bottle")],
-                                   add=[fact("twisted", "bottle")], delete=[fact("ready", r)],
+                                   add=[fact("twisted", "bottle"), fact("at_cap", r)], delete=[fact("ready", r)],
                                    tags=[tag, ftag]))
     acts.append(action("vise_fixture", ("vise", "bottle"), pre=[fact("on", "bottle", "vise")],
                        add=[fact("vised", "bottle"), fact("fixed", "bottle")], tags=["VF"]))
@@ -565,8 +567,9 @@ def _keyframe(act: GroundAction, p: BottleParams, scene: dict):
 
         def build(ctx):
             ctx.touch(arm, obj)
-            # the bottle's covering spheres reach below its base: the table under a 5 mm mat too
-            for body in ([b.name for b in scene["vise"].bodies] if surface == "vise" else [surface, "table"]):
+            # the bottle's covering spheres reach below its base: the table under a 5 mm mat too; in
+            # the vise it stands on the base, and the open jaws keep their clearance (the approach too)
+            for body in (["vise_base"] if surface == "vise" else [surface, "table"]):
                 ctx.touch(obj, body)
             if surface == "vise":
                 jaws = scene["vise"].T_world_jaws

@@ -112,7 +112,7 @@ def evaluate_point(series: Series, extra_n: float, sizes: PerturbationSizes) -> 
     for world in _sampled_worlds(problem, plan, sizes):
         try:
             report = replay_plan_mujoco(problem, plan, panda_urdf_path(), example_robot_data_share(),
-                                        physical_overrides=world)
+                                        physical_overrides=world, last_step=twist.index)
         except LgpError as err:
             return ValidationPoint(series.name, extra_n, float(twist.probability), math.nan, 0, {},
                                    time.perf_counter() - t0, f"not simulated: {err}")

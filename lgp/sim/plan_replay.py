@@ -438,6 +438,18 @@ class _Runner:
             out.add(frozenset((arm, self._object_of(body))))
         return out
 
+    def resting_pairs(self, body_id: int) -> set:
+        """Pairs of the object of ``body_id`` with every body or box it touches now (what it rests
+        on, as an arm grasps it to lift it off)."""
+        mine = self.body_geoms(body_id)
+        out = set()
+        for contact in self.data.contact[:self.data.ncon]:
+            g1, g2 = int(contact.geom1), int(contact.geom2)
+            if (g1 in mine) != (g2 in mine):
+                other = g2 if g1 in mine else g1
+                out.add(frozenset((self.geom_owner[g1 if g1 in mine else g2], self.geom_owner[other])))
+        return out
+
     def _body_name(self, geom: int) -> str:
         """The geom's body, or the geom itself on the world body (table, mat, vise parts)."""
         body = self.model.geom_bodyid[geom]
@@ -548,11 +560,13 @@ def plan_physical(problem, plan) -> dict:
 
 def replay_plan_mujoco(problem, plan, urdf_path: Path | str, package_dir: Path | str,
                        config: MujocoReplayConfig = MujocoReplayConfig(),
-                       physical_overrides: Mapping[str, float] | None = None) -> MujocoReplay:
+                       physical_overrides: Mapping[str, float] | None = None,
+                       last_step: int | None = None) -> MujocoReplay:
     """Simulate ``plan`` (an ``lgp.planner.PlanResult`` with paths and trajectories) of ``problem``
     and judge every step (see the module docstring). ``physical_overrides`` replace values of
     the scene's physical parameters (e.g. ``{"mat_mu": 0.2}``): the simulated world then
-    differs from the planned one. Raises ModelError for a plan it cannot execute."""
+    differs from the planned one. ``last_step`` (index) stops the simulation after that step.
+    Raises ModelError for a plan it cannot execute."""
     if not plan.found:
         raise ModelError("the plan was not found: nothing to replay")
     if len(plan.trajectories) != len(plan.paths) or not plan.paths:
@@ -567,6 +581,8 @@ def replay_plan_mujoco(problem, plan, urdf_path: Path | str, package_dir: Path |
     by_step = {seg.step: (seg, traj) for seg, traj in zip(plan.paths, plan.trajectories, strict=True)}
     reports = []
     for i, (step, act) in enumerate(zip(plan.steps, acts, strict=True)):
+        if last_step is not None and i > last_step:
+            break
         later = [a for a in acts[i + 1:] if a.args and a.args[0] == act.args[0]]
         reports.append(_execute(runner, i, step, act, later, by_step.get(i)))
     failure = runner.failures[0] if runner.failures else None
@@ -645,11 +661,17 @@ def _move(runner: _Runner, i, step, act, later, path, t0) -> StepReport:
     sampled = _Sampled.from_trajectory(traj, runner.dt)
     runner.refs[arm] = sampled
     duration = traj.duration_s + 0.05
-    if holding:   # the surface it is set down on may be touched in the approach's last APPROACH_SHARE
-        body = runner.held[arm]
+    if holding:   # it leaves what it rests on in the retreat's first APPROACH_SHARE; the surface it is
+        body = runner.held[arm]   # set down on may be touched in the approach's last APPROACH_SHARE
         runner.joint[arm].load = (body, float(runner.problem.object_masses_kg.get(runner._object_of(body), 0.0)))
+        resting = runner.resting_pairs(body) - runner.watch.declared
+        runner.watch.declared |= resting
+        retreat_s = APPROACH_SHARE * traj.duration_s
+        runner.run(retreat_s)
+        runner.watch.declared -= resting
         early = (1.0 - APPROACH_SHARE) * traj.duration_s
-        runner.run(early)
+        runner.refs[arm] = _Shifted(sampled, int(round(retreat_s / runner.dt)))
+        runner.run(early - retreat_s)
         runner.watch.declared |= surfaces
         runner.refs[arm] = _Shifted(sampled, int(round(early / runner.dt)))
         runner.run(duration - early)
@@ -686,6 +708,8 @@ def _grasp(runner: _Runner, i, step, act, later, t0) -> StepReport:
     arm, obj = act.args[0], act.args[1]
     scene, config = runner.scene, runner.config
     runner.watch.declared.add(frozenset((arm, obj if obj in scene.objects else scene.twisted.owner)))
+    if obj != CAP_SHAPE:   # it may touch what it rests on while the fingers close on it
+        runner.watch.declared |= runner.resting_pairs(scene.objects[obj].body_id)
     _grip(runner, arm)
     if obj == CAP_SHAPE:
         body = scene.twisted.body_id
