@@ -178,3 +178,52 @@ def test_bad_inputs_raise_model_errors(tmp_path):
         PhysicsOptions(timestep_s=0.002)
     with pytest.raises(ModelError, match="JointGains"):
         JointGains((1.0,) * 6, (1.0,) * 7)
+
+
+def _arm_with_welded_load(mass_kg: float):
+    """One arm and a free box of ``mass_kg`` welded below its hand (a load outside the arm's own
+    kinematic tree, as a grasped object is: the arm's bias forces do not include it)."""
+    spec = build_cell_spec(panda_urdf_path(), example_robot_data_share(), ARM_BASE_POSES[:1])
+    load = spec.worldbody.add_body(name="load", pos=[0.4, 0.0, 0.3])
+    load.add_freejoint(name="load/free")
+    load.add_geom(name="load", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.03, 0.03, 0.03], mass=mass_kg,
+                  contype=0, conaffinity=0)
+    spec.add_equality(name="load~hand", type=mujoco.mjtEq.mjEQ_WELD, name1="arm0/panda_hand", name2="load",
+                      objtype=mujoco.mjtObj.mjOBJ_BODY)
+    m = spec.compile()
+    d, arm = _start(m, Q_HOME)
+    hand = m.body("arm0/panda_hand").id
+    d.qpos[m.jnt_qposadr[m.joint("load/free").id]:][:3] = d.xpos[hand] + d.xmat[hand].reshape(3, 3) @ [0, 0, 0.15]
+    d.qpos[m.jnt_qposadr[m.joint("load/free").id] + 3:][:4] = d.xquat[hand]
+    mujoco.mj_forward(m, d)
+    m.eq_data[m.equality("load~hand").id, :11] = np.r_[np.zeros(3), [0.0, 0.0, 0.15], [1.0, 0.0, 0.0, 0.0], 1.0]
+    return m, d, arm, m.body("load").id
+
+
+@pytest.mark.parametrize("told_kg", [3.0, 0.0, 1.5], ids=["told", "not_told", "told_half"])
+def test_a_carried_load_is_compensated_only_when_the_controller_knows_its_mass(told_kg):
+    """Holding still with a welded 3 kg load: the controller told the load's mass holds the pose;
+    one told nothing sags by the linear estimate e = (ω² M)⁻¹ Jᵀ(m g) (within 25 %), one told half
+    the mass by half of it (the planted faults)."""
+    m, d, arm, body = _arm_with_welded_load(3.0)
+    controller = JointTrackingController(m, arm, load=(body, told_kg) if told_kg else None)
+    (report,) = track(m, d, [ArmCommand(controller, MinimumJerk(Q_HOME, Q_HOME, 1.0))], 2.0)
+    error = np.abs(arm.q(d) - Q_HOME)
+    full = np.zeros((m.nv, m.nv))
+    for k in range(m.nv):   # the joint-space inertia, column by column
+        unit = np.zeros(m.nv)
+        unit[k] = 1.0
+        column = np.zeros(m.nv)
+        mujoco.mj_mulM(m, d, column, unit)
+        full[:, k] = column
+    jacp = np.zeros((3, m.nv))
+    mujoco.mj_jac(m, d, jacp, None, d.subtree_com[body], m.body("arm0/panda_hand").id)
+    dofs = arm.dof_adr
+    w = 30.0   # the controller's natural frequency (JointGains.computed_torque default)
+    untold = 3.0 - told_kg
+    predicted = np.linalg.solve(w * w * full[np.ix_(dofs, dofs)], jacp[2, dofs] * untold * 9.81)
+    if untold == 0.0:
+        assert error.max() < 1e-4
+    else:
+        assert error.max() == pytest.approx(np.abs(predicted).max(), rel=0.25)
+        assert error.max() > 1e-3
