@@ -403,6 +403,12 @@ REACH_M = 0.8
 """Lever of the joint accelerations at the TCP [m] (the Panda's reach), to bound its acceleration."""
 
 
+ACCELERATION_MARGIN = 0.9
+"""Share of the joint acceleration limits a timed move is planned with [-]: toppra bounds the
+acceleration at its grid points, and between them the path's curvature took the sampled
+acceleration up to 5 % past the limit (finite differences at 250 Hz)."""
+
+
 def _time_paths(problem: Problem, paths, times: dict, steps=()):
     """(one timed trajectory per path or None, the timing failures); seconds to times["timing"].
 
@@ -417,7 +423,7 @@ def _time_paths(problem: Problem, paths, times: dict, steps=()):
         payload = _payload(problem, segment)
         scale = _carry_acceleration_scale(arm, segment, steps) if payload is not None else 1.0
         try:
-            limits = Limits.from_arm(arm, acceleration_scale=scale, effort_scale=TORQUE_HEADROOM)
+            limits = Limits.from_arm(arm, acceleration_scale=scale * ACCELERATION_MARGIN, effort_scale=TORQUE_HEADROOM)
             trajectories.append(time_path(arm, segment.waypoints, payload, limits,
                                           path_tolerance_rad=PATH_TOLERANCE_RAD))
         except LgpError as err:   # reported on the plan, never raised

@@ -55,6 +55,8 @@ def test_carried_block_is_in_the_torque_limits_and_empty_arm_timing_is_caught():
     problem = nut.problem(arms=1, nut_torque_nm=2.0)
     plan = solve(problem, PlannerConfig())
     assert plan.found and plan.strategy == "SP+WF"
+    for seg, traj in zip(plan.paths, plan.trajectories, strict=True):   # every move, with what it carries
+        assert limit_violations(problem.arm(seg.arm), traj, _payload(problem, seg)) == [], seg.step
     carried = [(s, t, _payload(problem, s)) for s, t in zip(plan.paths, plan.trajectories, strict=True)
                if _payload(problem, s) is not None and _payload(problem, s).mass_kg > 4.0]
     assert carried
