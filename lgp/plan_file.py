@@ -32,7 +32,12 @@ import numpy as np
 import pinocchio as pin
 
 from lgp.errors import LgpError
-from lgp.mechanics.impedance import DEFAULT_KP_ROTATION, DEFAULT_KP_TRANSLATION, damping_from_stiffness
+from lgp.mechanics.impedance import (
+    DEFAULT_KP_ROTATION,
+    DEFAULT_KP_TRANSLATION,
+    damping_from_stiffness,
+    pose_offset_for_wrench,
+)
 from lgp.types import Box
 
 SCHEMA_NAME = "lgp-plan"
@@ -118,7 +123,7 @@ def _impedance_segment(arm: str, wrench, replay) -> dict:
     wrench = np.asarray(wrench, dtype=float)
     return {"kind": "cartesian_impedance", "arm": arm, "frame": "tcp", "stiffness": stiffness,
             "damping": damping_from_stiffness(stiffness), "wrench_tcp": wrench,
-            "target_offset_tcp": wrench / stiffness, "ramp_s": replay.ramp_s, "twist_s": replay.twist_s,
+            "target_offset_tcp": pose_offset_for_wrench(wrench), "ramp_s": replay.ramp_s, "twist_s": replay.twist_s,
             "twist_angle_rad": replay.twist_angle_rad, "hold_s": replay.hold_s, "unload_s": replay.unload_s,
             "duration_s": replay.ramp_s + replay.twist_s + replay.hold_s + replay.unload_s}
 

@@ -1,4 +1,4 @@
-"""Cartesian impedance: stiffness/damping, wrench <-> offset, the authors' calibration."""
+"""Cartesian impedance: stiffness/damping, wrench <-> offset."""
 
 import casadi as ca
 import numpy as np
@@ -24,25 +24,15 @@ def test_offset_is_linear_spring_and_inverts():
     np.testing.assert_allclose(imp.wrench_for_offset(out, 200.0, 20.0), batch, rtol=1e-14)
 
 
-def test_calibration():
-    # f = 426 d - 2.39 at Kp = 400
-    assert imp.calibrated_offset_m(10.0) == pytest.approx(12.39 / 426.0, rel=1e-15)
-    assert imp.calibrated_force_n(imp.calibrated_offset_m(25.0)) == pytest.approx(25.0, rel=1e-14)
-    np.testing.assert_allclose(imp.calibrated_offset_m(np.array([0.0, 40.0])),
-                               [2.39 / 426.0, 42.39 / 426.0])
-
-
 def test_casadi_matches_numpy():
-    w, f, k = ca.SX.sym("w", 6), ca.SX.sym("f"), ca.SX.sym("k")
-    fn = ca.Function("imp", [w, f, k], [imp.pose_offset_for_wrench(w), imp.wrench_for_offset(w),
-                                        imp.calibrated_offset_m(f), imp.calibrated_force_n(f),
-                                        imp.damping_from_stiffness(k)])
+    w, k = ca.SX.sym("w", 6), ca.SX.sym("k")
+    fn = ca.Function("imp", [w, k], [imp.pose_offset_for_wrench(w), imp.wrench_for_offset(w),
+                                     imp.damping_from_stiffness(k)])
     rng = np.random.default_rng(1)
     for _ in range(10):
-        wi, fi, ki = rng.normal(size=6), rng.uniform(0, 50), rng.uniform(1, 1000)
-        got = [np.array(v).ravel() for v in fn(wi, fi, ki)]
-        ref = [imp.pose_offset_for_wrench(wi), imp.wrench_for_offset(wi), imp.calibrated_offset_m(fi),
-               imp.calibrated_force_n(fi), imp.damping_from_stiffness(ki)]
+        wi, ki = rng.normal(size=6), rng.uniform(1, 1000)
+        got = [np.array(v).ravel() for v in fn(wi, ki)]
+        ref = [imp.pose_offset_for_wrench(wi), imp.wrench_for_offset(wi), imp.damping_from_stiffness(ki)]
         for a, b in zip(got, ref, strict=True):
             np.testing.assert_allclose(a, np.ravel(b), rtol=1e-12, atol=1e-12)
 
@@ -52,7 +42,5 @@ def test_invalid_inputs_raise():
         imp.pose_offset_for_wrench(np.zeros(6), kp_translation=0.0)
     with pytest.raises(ProblemError, match="kp_rotation"):
         imp.wrench_for_offset(np.zeros(6), kp_rotation=-1.0)
-    with pytest.raises(ProblemError, match="force_n"):
-        imp.calibrated_offset_m(-1.0)
     with pytest.raises(ProblemError, match="kp"):
         imp.damping_from_stiffness(np.nan)

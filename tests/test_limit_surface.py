@@ -106,8 +106,6 @@ def test_constraints_sign_agrees_with_margin():
     push = ls.push_margin(w, MU, RADIUS)
     gp = ls.push_constraints(w, MU, RADIUS)
     assert np.array_equal(push >= 0, (gp[0] >= 0) & (gp[1] >= 0))
-    gg = ls.grasp_constraints(w, MU, RADIUS, NORMAL)
-    assert np.array_equal(ls.grasp_margin(w, MU, RADIUS, NORMAL) >= 0, gg[0] >= 0)
 
 
 def test_casadi_matches_numpy():

@@ -67,26 +67,24 @@ def test_casadi_kinematics_path_matches_pinocchio(panda, samples):
                                    torque.torque_margin(tau_ref, model.effortLimit), atol=1e-9)
 
 
-def test_margin_and_constraints():
+def test_margin():
     limits = np.array([87.0, 87.0, 12.0])
     tau = np.array([[87.0 * (1 - 1e-9), -87.0 * (1 + 1e-9), 0.0],
                     [0.0, 43.5, -12.0]])
     m = torque.torque_margin(tau, limits)
     assert m[0, 0] > 0 > m[0, 1] and m[0, 2] == 1.0
     np.testing.assert_allclose(m[1], [1.0, 0.5, 0.0])
-    upper, lower = torque.torque_constraints(tau, limits)
-    np.testing.assert_array_equal(np.minimum(upper, lower) >= 0, m >= 0)
 
 
-def test_casadi_margin_and_constraints_match_numpy():
+def test_casadi_margin_matches_numpy():
     limits = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
     t = ca.SX.sym("t", 7)
-    f = ca.Function("f", [t], [torque.torque_margin(t, limits), *torque.torque_constraints(t, limits)])
+    f = ca.Function("f", [t], [torque.torque_margin(t, limits)])
     rng = np.random.default_rng(4)
     for _ in range(20):
         tau = rng.normal(scale=50.0, size=7)
-        got = [np.array(v).ravel() for v in f(tau)]
-        ref = [torque.torque_margin(tau, limits), *torque.torque_constraints(tau, limits)]
+        got = [np.array(f(tau)).ravel()]
+        ref = [torque.torque_margin(tau, limits)]
         for a, b in zip(got, ref, strict=True):
             np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
 

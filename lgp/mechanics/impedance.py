@@ -8,10 +8,8 @@ Only the stiffness is chosen; the damping is critically damped, ``Kd = 2 sqrt(Kp
 
 Offsets and wrenches are 6-vectors ``[dx, dy, dz, rx, ry, rz]`` [m, rad] and
 ``[fx, fy, fz, mx, my, mz]`` [N, N·m] in the same (end-effector or world-aligned) axes; the
-rotational offset is a small rotation vector. numpy ``(..., 6)`` or CasADi 6x1.
-
-The authors calibrated, at Kp = 400 N/m, the force magnitude actually reached for a
-translational offset d [m]: ``f = 426 d - 2.39`` [N] (:func:`calibrated_offset_m` inverts it).
+rotational offset is a small rotation vector. numpy ``(..., 6)`` or CasADi 6x1. The plan file's
+impedance segments (``lgp.plan_file``) carry the offset of each planned wrench.
 """
 
 from __future__ import annotations
@@ -26,10 +24,6 @@ DEFAULT_KP_TRANSLATION = 400.0
 """Translational stiffness [N/m]."""
 DEFAULT_KP_ROTATION = 40.0
 """Rotational stiffness [N·m/rad]."""
-CALIBRATION_SLOPE_N_PER_M = 426.0
-"""Authors' calibration at Kp = 400 N/m: force [N] per metre of offset."""
-CALIBRATION_INTERCEPT_N = -2.39
-"""Authors' calibration intercept [N]: ``f = 426 d - 2.39``."""
 
 
 def damping_from_stiffness(kp):
@@ -71,21 +65,3 @@ def _join(a, b):
     if is_symbolic(a, b):
         return ca.vertcat(a, b)
     return np.concatenate(np.broadcast_arrays(a, b), axis=-1)
-
-
-def calibrated_offset_m(force_n):
-    """Offset [m] along the push direction that reaches force magnitude ``force_n`` [N] at
-    Kp = 400 N/m, from the authors' calibration: ``d = (f + 2.39) / 426``; ``force_n >= 0``."""
-    _check("force_n", force_n, low=0.0, valid=">= 0 N")
-    if not is_symbolic(force_n):
-        force_n = np.asarray(force_n, dtype=float)
-    return (force_n - CALIBRATION_INTERCEPT_N) / CALIBRATION_SLOPE_N_PER_M
-
-
-def calibrated_force_n(offset_m):
-    """Force magnitude [N] reached with an offset ``offset_m`` [m] at Kp = 400 N/m:
-    ``f = 426 d - 2.39`` (inverse of :func:`calibrated_offset_m`)."""
-    _check("offset_m", offset_m, valid="(no NaN or inf)")
-    if not is_symbolic(offset_m):
-        offset_m = np.asarray(offset_m, dtype=float)
-    return CALIBRATION_SLOPE_N_PER_M * offset_m + CALIBRATION_INTERCEPT_N

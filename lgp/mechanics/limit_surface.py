@@ -178,12 +178,6 @@ def patch_constraints(wrench_contact, mu, radius_m, normal_force_n,
     return [(capacity**2 - load) / force_scale_n**2, normal_force_n / force_scale_n]
 
 
-def grasp_constraints(wrench_grasp, mu, radius_m, grip_force_n,
-                      force_scale_n: float = DEFAULT_FORCE_SCALE_N):
-    """:func:`patch_constraints` of the lumped grasp (normal force ``2 * grip_force_n``)."""
-    return patch_constraints(wrench_grasp, mu, radius_m, 2.0 * grip_force_n, force_scale_n)
-
-
 def push_constraints(wrench_contact, mu, radius_m,
                      force_scale_n: float = DEFAULT_FORCE_SCALE_N):
     """Smooth constraints of a push contact: :func:`patch_constraints` with ``N = fz``.

@@ -81,14 +81,3 @@ def torque_margin(tau, effort_limits_nm):
     tau = np.asarray(tau, dtype=float)
     _check("tau", tau, valid="(no NaN or inf)")
     return 1.0 - np.abs(tau) / lim
-
-
-def torque_constraints(tau, effort_limits_nm):
-    """Smooth NLP form ``[1 - τ/τ_lim, 1 + τ/τ_lim]`` (each per joint, >= 0 within limits).
-
-    These are ``τ_lim - τ >= 0`` and ``τ_lim + τ >= 0`` divided by the (positive) limits so
-    that every joint's constraint is dimensionless and O(1).
-    """
-    lim = _limits(tau, effort_limits_nm)
-    ratio = tau / lim
-    return [1.0 - ratio, 1.0 + ratio]
