@@ -1,0 +1,215 @@
+"""The keyframe NLP container: labelled constraints, arm functions, the solution record.
+
+``KeyframeNlp`` holds the decision variables, labelled constraint blocks (``Constraint``), bounds
+and the initial guess of one skeleton's keyframe NLP, printable and evaluable without IPOPT;
+``KeyframeSolution`` is IPOPT's answer for it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from lgp import geometry, spatial
+from lgp.kinematics import ArmKinematics
+from lgp.logic import Skeleton
+from lgp.problem import Problem
+
+MOVE_ACTIONS = ("move", "move_holding")
+"""Actions that move one arm (its first argument) between keyframes."""
+
+CONSTRAINT_TOLERANCE = 1e-6
+"""Largest violation [m, rad, margin units] accepted from IPOPT as feasible."""
+IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                 "ipopt.max_iter": 150, "ipopt.max_cpu_time": 2.0, "ipopt.max_wall_time": 2.0, "ipopt.tol": 1e-8,
+                 "ipopt.constr_viol_tol": 1e-7}
+
+
+@dataclass(frozen=True)
+class Constraint:
+    """One labelled constraint block: ``lower <= expr <= upper`` (elementwise)."""
+
+    step: int
+    action: str
+    name: str
+    expr: ca.SX
+    lower: float
+    upper: float
+    lazy: bool = False
+    """Lazy blocks (joint torques, boxes, cylinders, arm pairs) enter the solve only row by row,
+    once a solution comes close to violating them (``LAZY_ACTIVATION_M2``)."""
+
+    @property
+    def label(self) -> str:
+        return f"step {self.step} {self.action}: {self.name}"
+
+
+class ArmFunctions:
+    """CasADi functions of one arm, built once per problem and composed into every NLP."""
+
+    def __init__(self, arm):
+        self.arm = arm
+        self.kin = ArmKinematics(arm.model)
+        self.tcp = self.kin.pose_function(arm.tcp_frame)
+        self.jacobian_local = self.kin.jacobian_function(arm.tcp_frame, "local")
+        self.gravity = self.kin.gravity_function()
+        joints = self.kin.joint_pose_exprs()
+        self.w = ca.SX.sym("opening")
+        """Finger travel from the centre [m]: the finger spheres move with it."""
+        centers, radii, on_table, between_arms, near_base = [], [], [], [], []
+        for link in arm.spheres:
+            shift = geometry.finger_shift_in_joint(arm, link.link_name, 1.0) - geometry.finger_shift_in_joint(
+                arm, link.link_name, 0.0)   # displacement per metre of travel, in the joint frame
+            for c, r in zip(link.centers_m, link.radii_m, strict=True):
+                offset = ca.DM(c) + ca.DM(shift) * (self.w - arm.finger_geometry_opening_m)
+                centers.append(spatial.transform_point(joints[link.joint_id], offset))
+                radii.append(float(r))
+                is_hand = geometry.finger_sign(arm, link.link_name) != 0.0 or link.link_name == arm.hand_frame
+                on_table.append(link.joint_id >= 2 and geometry.finger_sign(arm, link.link_name) == 0.0)
+                between_arms.append(not is_hand)
+                near_base.append(link.joint_id <= 1)
+        self.sphere_centers = ca.Function("spheres", [self.kin.q, self.w], [ca.horzcat(*centers)]) if centers \
+            else None
+        self.sphere_radii = np.array(radii)
+        self.sphere_table_mask = np.array(on_table, dtype=bool)
+        self.sphere_hand_mask = ~np.array(between_arms, dtype=bool)
+        """Hand and finger spheres: not checked against the other arm's hand and fingers, which
+        they meet at shared objects by design (held bottle, cap), nor against an object the
+        step declares they touch."""
+        self.sphere_base_mask = np.array(near_base, dtype=bool)
+        """Spheres of the base and first link: they turn in place at the base and are left out
+        of the arm-arm rows (the cell's bases stand far apart; verification checks the meshes)."""
+        self.open_m = arm.finger_max_opening_m
+        """Finger travel of an empty hand [m]."""
+        self.collision_cache: dict[tuple, ca.Function] = {}
+        """Collision-row Functions of this arm, built on first use (see lgp.nlp.collision)."""
+        self.lower = np.asarray(arm.model.lowerPositionLimit, dtype=float)
+        self.upper = np.asarray(arm.model.upperPositionLimit, dtype=float)
+
+
+
+
+@dataclass(eq=False)
+class KeyframeNlp:
+    """An inspectable keyframe NLP (variables, labelled constraints, bounds, initial guess)."""
+
+    problem: Problem
+    skeleton: Skeleton
+    functions: dict
+    variables: list = field(default_factory=list)   # (name, SX, lower, upper, initial)
+    constraints: list = field(default_factory=list)
+    cost: ca.SX = field(default_factory=lambda: ca.SX(0.0))
+    current_q: dict = field(default_factory=dict)
+    poses: dict = field(default_factory=dict)
+    attached: dict = field(default_factory=dict)
+    keyframes: list = field(default_factory=list)   # (step, arm, variable name)
+    task_frames: dict = field(default_factory=dict)  # step -> T_world_task
+    chain_values: dict = field(default_factory=dict)  # step -> symbolic values the chains read
+    gripper_targets: list = field(default_factory=list)  # (step, arm, name, T_world_target, either sign)
+    object_events: list = field(default_factory=list)    # (step, "attach"|"detach", obj, arm, T_world_obj)
+    object_targets: list = field(default_factory=list)   # (step, obj, name, T_obj_point, T_target, upright)
+    step_object_poses: dict = field(default_factory=dict)  # step -> {obj: T_world_obj after the step}
+    approaches: list = field(default_factory=list)   # (step, arm, "pre" | "post", variable name)
+    move_worlds: dict = field(default_factory=dict)  # move step -> collision.World during the move
+    opening: dict = field(default_factory=dict)      # arm -> finger travel while it stands [m]
+    moving_opening: dict = field(default_factory=dict)  # arm -> finger travel during its next move [m]
+    step_touch: set = field(default_factory=set)     # contacts declared by the current step
+    step_touches: dict = field(default_factory=dict)  # step -> the contacts it declared (frozenset)
+    contact_worlds: dict = field(default_factory=dict)  # (step, arm) -> collision.World at the keyframe
+    last_move: dict = field(default_factory=dict)     # arm -> step of its latest move
+    standing: dict = field(default_factory=dict)      # arm -> contacts it keeps while it stands at its keyframe
+    approach_openings: dict = field(default_factory=dict)  # (step, arm, "pre" | "post") -> finger travel [m]
+    grasps: list = field(default_factory=list)   # (step, arm, obj, finger travel [m]): fingers closed on obj
+    step_opening: dict = field(default_factory=dict)  # arm -> finger travel at the current keyframe
+    step_grasped: set = field(default_factory=set)   # arms whose fingers close at the current keyframe
+    clearance_m: float = 0.0
+    cache: dict = field(default_factory=dict, repr=False)  # step -> seeding solver; "g" -> constraint Function
+
+    def variable(self, name: str, size: int, lower, upper, initial) -> ca.SX:
+        x = ca.SX.sym(name, size)
+        self.variables.append((name, x, np.broadcast_to(lower, size).astype(float),
+                               np.broadcast_to(upper, size).astype(float),
+                               np.broadcast_to(initial, size).astype(float)))
+        return x
+
+    def add(self, step, action, name, expr, lower, upper, lazy: bool = False) -> None:
+        self.constraints.append(Constraint(step, action, name, expr, lower, upper, lazy))
+
+    def object_pose(self, obj: str):
+        if obj in self.attached:
+            arm, T_tcp_obj = self.attached[obj]
+            return spatial.compose(self.functions[arm].tcp(self.current_q[arm]), T_tcp_obj)
+        return self.poses[obj]
+
+    # ------------------------------------------------------------------ assembly
+    def x(self) -> ca.SX:
+        return ca.vertcat(*[v[1] for v in self.variables])
+
+    def bounds(self):
+        cat = lambda i: np.concatenate([v[i] for v in self.variables])  # noqa: E731
+        return cat(2), cat(3), cat(4)
+
+    def g(self) -> ca.SX:
+        return ca.vertcat(*[c.expr for c in self.constraints])
+
+    def g_bounds(self):
+        lo = np.concatenate([np.full(c.expr.numel(), c.lower) for c in self.constraints])
+        hi = np.concatenate([np.full(c.expr.numel(), c.upper) for c in self.constraints])
+        return lo, hi
+
+    def violations(self, x_value: np.ndarray) -> list[tuple[str, float]]:
+        """Labelled constraint violations at ``x_value``, largest first (those > tolerance, and
+        every row that evaluates to NaN or ±inf, as inf)."""
+        if "g" not in self.cache:  # built once, after the NLP is complete
+            self.cache["g"] = ca.Function("g", [self.x()], [self.g()])
+        g = np.array(self.cache["g"](x_value)).ravel()
+        out, i = [], 0
+        for c in self.constraints:
+            n = c.expr.numel()
+            part = g[i:i + n]
+            i += n
+            v = float(np.max(np.maximum(c.lower - part, part - c.upper)))
+            if not np.all(np.isfinite(part)):
+                v = np.inf   # a NaN or infinite row is never satisfied
+            if v > CONSTRAINT_TOLERANCE:
+                out.append((c.label, v))
+        return sorted(out, key=lambda kv: -kv[1])
+
+    def describe(self) -> str:
+        lines = [f"KeyframeNlp for {' -> '.join(self.skeleton.names)}",
+                 f"  variables: {self.x().numel()} in {len(self.variables)} blocks",
+                 f"  constraints: {self.g().numel()} in {len(self.constraints)} labelled blocks"]
+        lines += [f"    {c.label} [{c.expr.numel()}]" for c in self.constraints]
+        return "\n".join(lines)
+
+
+AUX_PREFIX = "aux_"
+"""Name prefix of the auxiliary variables chain joints add (multipliers, splits): not plan parameters."""
+
+
+@dataclass(frozen=True)
+class KeyframeSolution:
+    """IPOPT's answer for one skeleton: feasible or the labelled violations at the best iterate."""
+
+    success: bool
+    x: np.ndarray
+    objective: float
+    violations: tuple[tuple[str, float], ...]
+    configurations: dict   # (step, arm) -> q [rad]
+    params: dict           # "name_s<step>" -> value
+    starts: int
+    solve_time_s: float
+    approaches: dict = field(default_factory=dict)
+    """(step, arm, "pre" | "post") -> the pre-/post-contact configuration [rad]."""
+    seed_x: np.ndarray | None = None
+    """The step-wise seed the whole NLP started from when it was feasible (``refine``), else None."""
+    seed_objective: float = float("nan")
+    """The NLP's cost at ``seed_x`` (nan without one); ``objective`` is at or below it."""
+
+
+def variable_step(name: str) -> tuple[str, int]:
+    """(base name, step) of a variable named ``<base>_s<step>`` (``q_arm0_s3`` -> ("q_arm0", 3))."""
+    base, step = name.rsplit("_s", 1)
+    return base, int(step)

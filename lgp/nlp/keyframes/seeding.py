@@ -1,0 +1,161 @@
+"""Step-wise seeding of a keyframe NLP: each step's small NLP solved in order, from several
+starts, so the whole NLP starts from a point that meets every step's own constraints.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+import casadi as ca
+import numpy as np
+
+from lgp.nlp.keyframes.nlp import CONSTRAINT_TOLERANCE, IPOPT_OPTIONS, Constraint, KeyframeNlp, variable_step
+
+log = logging.getLogger(__name__)
+
+
+def _blocks(nlp: KeyframeNlp):
+    """(name -> (start, stop, symbol)) of every variable block in x."""
+    offsets, i = {}, 0
+    for name, sym, *_ in nlp.variables:
+        offsets[name] = (i, i + sym.numel(), sym)
+        i += sym.numel()
+    return offsets
+
+
+def _rows(constraints):
+    expr = ca.vertcat(*[c.expr for c in constraints]) if constraints else ca.SX(0, 1)
+    lo = np.concatenate([np.full(c.expr.numel(), c.lower) for c in constraints]) if constraints else []
+    hi = np.concatenate([np.full(c.expr.numel(), c.upper) for c in constraints]) if constraints else []
+    return expr, np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+
+
+SEED_TRIES = 6
+"""Starts of each step's small NLP: the current guess, the initial guess (arms at home), then
+seeded perturbations of the current guess."""
+
+
+def _seed_step(nlp: KeyframeNlp, blocks: dict, c: Constraint) -> int:
+    """The step whose seeding solves ``c``: the latest step among the variables it depends on
+    (a later step's condition on an earlier placement is met where that placement is chosen),
+    else the step that added it. Cached on the NLP."""
+    key = ("seed step", id(c))
+    if key not in nlp.cache:
+        steps = [variable_step(name)[1] for name, (_, _, sym) in blocks.items()
+                 if ca.depends_on(c.expr, sym)]
+        nlp.cache[key] = max(steps, default=c.step)
+    return nlp.cache[key]
+
+
+def _seed_solver(nlp: KeyframeNlp, blocks: dict, step: int, extra: tuple = ()):
+    """IPOPT for one step's own variables, built once per NLP: parameters are the other
+    variables and the reference the step stays close to; None if the step has nothing to do.
+    ``extra`` are lazy constraints to include (those the eager solution came close to)."""
+    own = [(a, b, sym) for name, (a, b, sym) in blocks.items() if variable_step(name)[1] == step]
+    rest = [(a, b, sym) for name, (a, b, sym) in blocks.items() if variable_step(name)[1] != step]
+    cons = [c for c in nlp.constraints if not c.lazy and _seed_step(nlp, blocks, c) == step] + list(extra)
+    if not own or not cons:
+        return None
+    idx = np.concatenate([np.arange(a, b) for a, b, _ in own])
+    pidx = np.concatenate([np.arange(a, b) for a, b, _ in rest]) if rest else np.zeros(0, int)
+    xs = ca.vertcat(*[sym for *_, sym in own])
+    reference = ca.SX.sym("reference", xs.numel())
+    ps = ca.vertcat(*[sym for *_, sym in rest], reference)
+    g, lo, hi = _rows(cons)
+    solver = ca.nlpsol(f"seed_s{step}", "ipopt",
+                       {"x": xs, "p": ps, "f": ca.sumsqr(xs - reference), "g": g}, IPOPT_OPTIONS)
+    return solver, ca.Function("g_step", [xs, ps], [g]), idx, pidx, lo, hi
+
+
+def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, seed: int = 0,
+                  collisions: bool = True, deadline: float | None = None) -> np.ndarray:
+    """Improve ``guess`` step by step: solve each step's eager constraints for that step's own
+    variables (an IK-like small NLP), the other variables entering as fixed parameters. With
+    ``warm_start`` an arm's configuration starts from its previous keyframe's solution. Past
+    ``deadline`` (a ``time.perf_counter()`` value) the remaining steps keep their guess."""
+    guess = guess.copy()
+    rng = np.random.default_rng(seed)
+    lbx, ubx, home = nlp.bounds()
+    blocks = _blocks(nlp)
+    previous: dict[str, tuple[int, int]] = {}
+    keyframe_blocks = {f"q_{arm}_s{step}": (step, arm) for step, arm, _ in nlp.keyframes}
+    for step in sorted({c.step for c in nlp.constraints}):
+        if deadline is not None and time.perf_counter() > deadline:
+            log.info("seeding stopped at step %d: the skeleton's time is spent", step)
+            break
+        for name, (a, b, _) in blocks.items():
+            if name in keyframe_blocks and keyframe_blocks[name][0] == step:
+                arm = keyframe_blocks[name][1]
+                if warm_start and arm in previous:
+                    pa, pb = previous[arm]
+                    guess[a:b] = guess[pa:pb]
+                previous[arm] = (a, b)
+        for step_, arm, _, var in nlp.approaches:   # approaches start at their contact configuration
+            if step_ == step and var in blocks:
+                a, b, _ = blocks[var]
+                ka, kb, _ = blocks[f"q_{arm}_s{step}"]
+                guess[a:b] = guess[ka:kb]
+        if step not in nlp.cache:
+            nlp.cache[step] = _seed_solver(nlp, blocks, step)
+        entry = nlp.cache[step]
+        if entry is None:
+            continue
+        idx = entry[2]
+        starts = [guess[idx], home[idx]] + [np.clip(guess[idx] + rng.normal(0.0, 0.8, idx.size), lbx[idx], ubx[idx])
+                                            for _ in range(SEED_TRIES - 2)]
+        best_x, _ = _seed_starts(entry, guess, starts, lbx, ubx, step, deadline)
+        guess[idx] = best_x
+        close = _close_lazy(nlp, blocks, step, guess) if collisions else []
+        if close:   # solve again with the collision rows the eager solution came close to, from it only
+            # (other starts met IPOPT iterations of over a minute in MUMPS there, beyond max_cpu_time's reach)
+            key = (step, tuple(id(c) for c in close))
+            if key not in nlp.cache:
+                nlp.cache[key] = _seed_solver(nlp, blocks, step, tuple(close))
+            best_x, violation = _seed_starts(nlp.cache[key], guess, [guess[idx]], lbx, ubx, step, deadline)
+            if violation <= CONSTRAINT_TOLERANCE:
+                guess[idx] = best_x
+    return guess
+
+
+def _seed_starts(entry, guess, starts, lbx, ubx, step, deadline: float | None = None):
+    """(best x of the step's own variables, its largest violation) over ``starts`` (none begun
+    past ``deadline`` after the first)."""
+    solver, g_value, idx, pidx, lo, hi = entry
+    best_x, best_violation = guess[idx], np.inf
+    for k, start in enumerate(starts):
+        if k > 0 and deadline is not None and time.perf_counter() > deadline:
+            break
+        params = np.concatenate([guess[pidx], guess[idx]])
+        try:
+            out = solver(x0=start, p=params, lbx=lbx[idx], ubx=ubx[idx], lbg=lo, ubg=hi)
+        except RuntimeError as err:  # evaluation errors are logged; the next start is tried
+            log.info("seeding step %d failed: %s", step, err)
+            continue
+        xk = np.clip(np.array(out["x"]).ravel(), lbx[idx], ubx[idx])
+        values = np.array(g_value(xk, params)).ravel()
+        violation = float(np.max(np.maximum(lo - values, values - hi), initial=0.0))
+        if violation < best_violation:
+            best_x, best_violation = xk, violation
+        if violation <= CONSTRAINT_TOLERANCE:
+            break
+    return best_x, best_violation
+
+
+def _close_lazy(nlp: KeyframeNlp, blocks: dict, step: int, guess: np.ndarray) -> list:
+    """The lazy constraint blocks seeded at ``step`` that have a row below zero at ``guess``."""
+    key = ("lazy of step", step)
+    if key not in nlp.cache:
+        lazy = [c for c in nlp.constraints if c.lazy and _seed_step(nlp, blocks, c) == step]
+        f = ca.Function("lazy_step", [nlp.x()], [ca.vertcat(*[c.expr for c in lazy])]) if lazy else None
+        nlp.cache[key] = (lazy, f)
+    lazy, f = nlp.cache[key]
+    if f is None:
+        return []
+    values, out, i = np.array(f(guess)).ravel(), [], 0
+    for c in lazy:
+        n = c.expr.numel()
+        if np.min(values[i:i + n]) < 0.0:
+            out.append(c)
+        i += n
+    return out

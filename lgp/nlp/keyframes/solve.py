@@ -1,0 +1,157 @@
+"""Solving a keyframe NLP with IPOPT: seeded starts, lazy rows that join once a solution comes
+close to them, the final feasibility check over every row, and the solution record.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+import casadi as ca
+import numpy as np
+
+from lgp.nlp.keyframes.nlp import IPOPT_OPTIONS, KeyframeNlp, KeyframeSolution
+from lgp.nlp.keyframes.seeding import _rows, seed_by_steps
+
+log = logging.getLogger(__name__)
+
+
+LAZY_ACTIVATION_M2 = 0.01
+"""A lazy row joins the NLP once its value falls below this: for sphere rows
+``d² − (r1 + r2)²`` [m²] (for a radius sum of 0.1 m, a gap of about 4 cm); for joint-torque
+margins (dimensionless) when within 1 % of the limit."""
+LAZY_ROUNDS = 3
+"""Re-solves allowed for adding lazy rows."""
+
+
+def _lazy_rows(nlp: KeyframeNlp):
+    """All lazy rows stacked (one SX column) and a Function evaluating them, or (None, None)."""
+    lazy = [c for c in nlp.constraints if c.lazy]
+    if not lazy:
+        return None, None
+    rows = ca.vertcat(*[c.expr for c in lazy])
+    return rows, ca.Function("lazy", [nlp.x()], [rows])
+
+
+def _close_rows(lazy_f, x_value, active: list[int]) -> list[int]:
+    """Indices of lazy rows not yet active whose value at ``x_value`` is below
+    ``LAZY_ACTIVATION_M2``."""
+    if lazy_f is None:
+        return []
+    values = np.array(lazy_f(x_value)).ravel()
+    close = np.flatnonzero(values < LAZY_ACTIVATION_M2)
+    return sorted(set(close.tolist()) - set(active))
+
+
+def _solve_once(nlp: KeyframeNlp, lazy_rows, active_rows: list[int], guess, lbx, ubx):
+    eager = [c for c in nlp.constraints if not c.lazy]
+    g, lo, hi = _rows(eager)
+    if active_rows:
+        g = ca.vertcat(g, lazy_rows[active_rows])
+        lo = np.concatenate([lo, np.zeros(len(active_rows))])
+        hi = np.concatenate([hi, np.full(len(active_rows), np.inf)])
+    solver = ca.nlpsol("keyframes", "ipopt", {"x": nlp.x(), "f": nlp.cost, "g": g}, IPOPT_OPTIONS)
+    out = solver(x0=guess, lbx=lbx, ubx=ubx, lbg=lo, ubg=hi)
+    return np.array(out["x"]).ravel(), float(out["f"])
+
+
+def _cost_function(nlp: KeyframeNlp) -> ca.Function:
+    return ca.Function("cost", [nlp.x()], [nlp.cost])
+
+
+def _lazy_solve(nlp: KeyframeNlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline):
+    """(x, objective): the whole NLP from ``guess``, adding the lazy rows a solution comes close
+    to (``LAZY_ROUNDS`` re-solves at most, none begun past ``deadline``)."""
+    active: list[int] = _close_rows(lazy_f, guess, [])
+    for round_ in range(LAZY_ROUNDS + 1):
+        if round_ > 0 and deadline is not None and time.perf_counter() > deadline:
+            break
+        xv, objective = _solve_once(nlp, lazy_rows, active, guess, lbx, ubx)
+        xv = np.clip(xv, lbx, ubx)   # IPOPT may relax bounds by ~1e-8
+        if lazy_f is None:
+            break
+        close = _close_rows(lazy_f, xv, active)
+        if not close:
+            break
+        active += close
+        guess = xv
+    return xv, objective
+
+
+def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: float | None = None,
+          seed_collisions: bool = True, refine: bool = False) -> KeyframeSolution:
+    """Solve with IPOPT from ``starts`` seeded initial guesses; keep the best feasible one.
+
+    Every start is first improved step by step (``seed_by_steps``); start 0 begins at the
+    arms' home configurations, later ones at seeded random perturbations of them. Each step's
+    constraints involve only its own and earlier variables, so when every step's small NLP
+    succeeds and the lazy rows hold, the step-wise point is feasible for the whole NLP and is
+    returned as it is; otherwise the whole NLP is solved from it. Arm-arm sphere pairs are
+    added lazily: only the pairs a solution brings close are constrained. Past ``deadline``
+    (a ``time.perf_counter()`` value) no further start or lazy round begins.
+
+    With ``refine`` (robust mode) a feasible step-wise point is only the start: the whole NLP
+    then minimises its cost (the robustness surrogate included) from it, and the result keeps
+    the refined point if it is feasible and cheaper (``seed_x``/``seed_objective`` record the start).
+    """
+    t0 = time.perf_counter()
+    lbx, ubx, x0 = nlp.bounds()
+    lazy_rows, lazy_f = _lazy_rows(nlp)
+    rng = np.random.default_rng(seed)
+    best = None
+    seed_x, seed_objective = None, float("nan")
+    attempt = 0
+    for attempt in range(starts):
+        if attempt > 0 and deadline is not None and time.perf_counter() > deadline:
+            break   # the planner's time budget is spent: keep what the earlier starts found
+        guess = x0 if attempt == 0 else np.clip(x0 + rng.normal(0.0, 0.6, x0.shape), lbx, ubx)
+        guess = seed_by_steps(nlp, guess, warm_start=attempt == 0, seed=seed + attempt, collisions=seed_collisions,
+                              deadline=deadline)
+        if not nlp.violations(guess):  # the step-wise solution already satisfies everything
+            best = (True, -float(_cost_function(nlp)(guess)), guess, [])
+            if refine:
+                seed_x, seed_objective = guess, -best[1]
+                try:
+                    xv, objective = _lazy_solve(nlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline)
+                    if not nlp.violations(xv) and objective < seed_objective:
+                        best = (True, -objective, xv, [])
+                except RuntimeError as err:  # the seed stays the answer
+                    log.info("refining the feasible seed failed: %s", err)
+            break
+        try:
+            xv, objective = _lazy_solve(nlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline)
+        except RuntimeError as err:  # IPOPT evaluation errors are recorded, not raised
+            log.info("IPOPT start %d failed: %s", attempt, err)
+            continue
+        violations = nlp.violations(xv)
+        candidate = (not violations, -objective, xv, violations)
+        if best is None or candidate[:2] > best[:2]:
+            best = candidate
+        if not violations:
+            break
+    if best is None:
+        return KeyframeSolution(False, x0, float("inf"), (("IPOPT failed at every start", float("inf")),),
+                                configurations={}, params={}, starts=starts,
+                                solve_time_s=time.perf_counter() - t0)
+    feasible, neg_f, xv, violations = best
+    return solution_at(nlp, xv, -neg_f, tuple(violations), feasible, attempt + 1, time.perf_counter() - t0,
+                       seed_x, seed_objective)
+
+
+def solution_at(nlp: KeyframeNlp, xv: np.ndarray, objective: float | None = None, violations: tuple = (),
+                success: bool = True, starts: int = 0, solve_time_s: float = 0.0, seed_x=None,
+                seed_objective: float = float("nan")) -> KeyframeSolution:
+    """The solution record of the NLP point ``xv``: its configurations, approach configurations
+    and parameters split out by variable name (``objective`` defaults to the NLP's cost there)."""
+    configurations, params, i = {}, {}, 0
+    for name, sym, *_ in nlp.variables:
+        n = sym.numel()
+        params[name] = xv[i:i + n] if n > 1 else float(xv[i])
+        i += n
+    for step, arm, var in nlp.keyframes:
+        configurations[(step, arm)] = np.asarray(params.pop(var))
+    approaches = {(step, arm, kind): np.asarray(params.pop(var)) for step, arm, kind, var in nlp.approaches}
+    if objective is None:
+        objective = float(_cost_function(nlp)(xv))
+    return KeyframeSolution(success, xv, objective, violations, configurations, params, starts, solve_time_s,
+                            approaches, seed_x, seed_objective)
