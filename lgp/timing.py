@@ -33,6 +33,22 @@ from lgp.types import ArmModel
 
 logger = logging.getLogger(__name__)
 
+
+def _probe_solvers_once() -> None:
+    """toppra looks up its optional QP backends (two ``importlib`` searches, about 1 ms) on every
+    TOPPRA construction, three per timed move; the answer cannot change within a process, so the
+    probe is cached."""
+    import functools
+
+    import toppra.solverwrapper
+
+    if not hasattr(toppra.solverwrapper.available_solvers, "cache_info"):
+        toppra.solverwrapper.available_solvers = functools.lru_cache(maxsize=None)(
+            toppra.solverwrapper.available_solvers)
+
+
+_probe_solvers_once()
+
 PANDA_ACCELERATION_LIMITS_RAD_S2 = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])
 """Joint acceleration limits of the Franka Panda (manufacturer's datasheet) [rad/s²]."""
 CHECK_RELATIVE_TOLERANCE = 0.02
