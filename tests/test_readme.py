@@ -36,8 +36,15 @@ def _shell_examples() -> list[tuple[str, str]]:
 
 
 EXAMPLES = _shell_examples()
-LONG = ("--mode best",)
-"""Examples that prove every alternative (minutes): parsed and checked, not solved, by the suite."""
+LONG_S = 30
+"""Examples whose comment states a run of at least this many seconds ("~60 s"; best mode proves
+every alternative): parsed and checked by the suite, not solved (it stays under 10 minutes)."""
+
+
+def _long(example) -> bool:
+    command, comment = example
+    stated = re.search(r"~(\d+) s", comment)
+    return "--mode best" in command or (stated is not None and int(stated.group(1)) >= LONG_S)
 
 
 def _argv(command: str, tmp_path) -> list[str]:
@@ -66,7 +73,7 @@ def test_every_readme_example_is_valid_input(command, comment, tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("command,comment", [e for e in EXAMPLES if e[0].split()[3] == "solve"
-                                             and not any(flag in e[0] for flag in LONG)
+                                             and not _long(e)
                                              and "my_problem" not in e[0]],
                          ids=lambda v: v if v.startswith("python") else "")
 def test_every_readme_solve_example_does_what_its_comment_says(command, comment, tmp_path, capsys):
