@@ -321,7 +321,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--robust", action="store_true",
                    help="choose force parameters by Monte-Carlo cost -log Pr[success] (and refine them by IPOPT)")
     p.add_argument("--forbid", default="", help="comma-separated action names or strategy tags")
-    p.add_argument("--max-length", type=int, default=9, help="longest skeleton [steps], 1 to 20")
+    p.add_argument("--max-length", type=int, default=None,
+                   help="longest skeleton [steps], 1 to 20 (default: no cap; mode first deepens past 9 steps "
+                        "while some length can pass the force pre-check, mode best stops at 9)")
     p.add_argument("--time-budget", type=float, default=60.0, help="search time budget [s]")
     p.add_argument("--no-replay", action="store_true",
                    help="skip the MuJoCo replay of candidate plans (by default a plan that fails it is not returned)")

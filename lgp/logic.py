@@ -105,23 +105,11 @@ def _negations_needed(later: Sequence[GroundAction]) -> set[Fact]:
     return {f for a in later for f in a.pre_not}
 
 
-def enumerate_skeletons(
-    initial: State,
-    goal: frozenset[Fact],
-    actions: Iterable[GroundAction],
-    max_length: int,
-    forbid: frozenset[str] = frozenset(),
-    allow: frozenset[str] | None = None,
-) -> Iterator[Skeleton]:
-    """Yield goal-reaching skeletons breadth-first (shortest first), up to ``max_length`` steps.
-
-    ``forbid`` removes actions by name or tag; ``allow``, when given, keeps the actions it names
-    and the tagged actions all of whose tags it lists; untagged actions (moves, picks) stay unless
-    it names actions, then only the named ones do. Each distinct state sequence is
-    yielded at most once; within one length, order follows the order of ``actions``.
-    """
-    if max_length < 1:
-        raise ConfigError(f"max_length must be >= 1, got {max_length}")
+def usable_actions(actions: Iterable[GroundAction], forbid: frozenset[str] = frozenset(),
+                   allow: frozenset[str] | None = None) -> list[GroundAction]:
+    """The actions a search may use: ``forbid`` removes actions by name or tag; ``allow``, when
+    given, keeps the actions it names and the tagged actions all of whose tags it lists;
+    untagged actions (moves, picks) stay unless it names actions, then only the named ones do."""
     usable = [a for a in actions if not a.excluded_by(frozenset(forbid))]
     if allow is not None:
         allow = frozenset(allow)
@@ -129,6 +117,26 @@ def enumerate_skeletons(
         usable = [a for a in usable if a.name in allow
                   or (a.tags and all(tag in allow for tag in a.tags))
                   or (not a.tags and not names_actions)]
+    return usable
+
+
+def enumerate_skeletons(
+    initial: State,
+    goal: frozenset[Fact],
+    actions: Iterable[GroundAction],
+    max_length: int | None,
+    forbid: frozenset[str] = frozenset(),
+    allow: frozenset[str] | None = None,
+) -> Iterator[Skeleton]:
+    """Yield goal-reaching skeletons breadth-first (shortest first), up to ``max_length`` steps
+    (None: no cap; a skeleton never visits a state twice, so the space is finite).
+
+    ``forbid`` and ``allow`` select the actions (:func:`usable_actions`). Each distinct state
+    sequence is yielded at most once; within one length, order follows the order of ``actions``.
+    """
+    if max_length is not None and max_length < 1:
+        raise ConfigError(f"max_length must be >= 1, got {max_length}")
+    usable = usable_actions(actions, forbid, allow)
     frontier: deque[tuple[tuple[GroundAction, ...], tuple[State, ...]]] = deque([((), (initial,))])
     seen_sequences: set[tuple[State, ...]] = set()
     while frontier:
@@ -139,7 +147,7 @@ def enumerate_skeletons(
                 seen_sequences.add(states)
                 yield Skeleton(path, states)
             continue
-        if len(path) == max_length:
+        if max_length is not None and len(path) == max_length:
             continue
         for action in usable:
             if action.applicable(state):

@@ -5,7 +5,11 @@ For each skeleton, shortest first: the force pre-check (chains only) picks the f
 keyframe NLP then finds configurations and geometric choices and refines the force choices; a
 solved skeleton is scored by the Monte-Carlo cost of its forceful actions. Mode ``first`` stops
 at the first solved skeleton; mode ``best`` keeps the lowest total cost (ties: fewer steps) up
-to ``max_length``. A solved skeleton that would be chosen first gets its paths
+to ``max_length``. Without a ``max_length`` cap, mode ``first`` deepens past ``FIRST_HORIZON``
+steps only while the goal stays reachable through transitions the force pre-check allows
+(``lgp.force_reachability``, a proof over the finite symbolic states): the result says whether
+the search ended at a plan, the time budget, that proof, or an exhausted skeleton space. A
+solved skeleton that would be chosen first gets its paths
 (``lgp.nlp.paths``) and the independent verification (``lgp.verify``, the dense mesh walk
 included); one that fails it is recorded ``verification_failed`` and the search goes on. Its
 moves are then timed (toppra) and, with ``replay``, the whole plan is simulated in MuJoCo
@@ -26,6 +30,7 @@ import numpy as np
 from lgp import robustness
 from lgp.chains import frame_angle_values
 from lgp.errors import ConfigError, LgpError, ModelError
+from lgp.force_reachability import force_reachability
 from lgp.geometry import centroid_m
 from lgp.logic import Skeleton, enumerate_skeletons
 from lgp.mechanics.beam import G_STANDARD
@@ -54,7 +59,8 @@ class PlannerConfig:
 
     mode: str = "first"               # "first" (shortest feasible) or "best" (lowest robust cost)
     robust: bool = False              # choose force parameters by Monte-Carlo cost, not margin
-    max_length: int = 9               # longest skeleton [steps], >= 1
+    max_length: int | None = None     # longest skeleton [steps], 1 to 20; None: no cap (mode first deepens
+                                      # while a plan of some length can pass the pre-check; best: FIRST_HORIZON)
     time_budget_s: float = 60.0       # wall-clock budget for the search [s], > 0 (a candidate's
                                       # paths, verification and replay finish after it)
     seed: int = 0                     # seeds NLP multi-starts and Monte-Carlo samples (overrides perturbations.seed)
@@ -80,7 +86,8 @@ class PlannerConfig:
         for name in ("robust", "paths", "replay"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} must be True or False, got {getattr(self, name)!r}")
-        _check_int("max_length", self.max_length, 1, 20)
+        if self.max_length is not None:
+            _check_int("max_length", self.max_length, 1, 20)
         _check_int("seed", self.seed, 0, 2**32 - 1)
         _check_int("nlp_starts", self.nlp_starts, 1, 100)
         _check_int("nlp_tries_per_strategy", self.nlp_tries_per_strategy, 1, 1000)
@@ -100,6 +107,11 @@ class PlannerConfig:
         object.__setattr__(self, "forbid", _names("forbid", self.forbid))
         if self.allow is not None:
             object.__setattr__(self, "allow", _names("allow", self.allow))
+
+
+FIRST_HORIZON = 9
+"""Skeleton length [steps] the search covers before it asks whether any longer skeleton can
+pass the force pre-check (uncapped mode first), and mode best's cap without ``max_length``."""
 
 
 def _check_int(name: str, value, low: int, high: int) -> None:
@@ -277,11 +289,25 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
     solved_signatures: set = set()
     nlp_failures: dict = {}
     arm_names = frozenset(arm.name for arm in problem.arms)
-    for skeleton in enumerate_skeletons(problem.initial, problem.goal, problem.actions,
-                                        config.max_length, config.forbid, config.allow):
+    cap = config.max_length if config.max_length is not None else (FIRST_HORIZON if config.mode == "best" else None)
+    longest, proof = 0, None
+    for skeleton in enumerate_skeletons(problem.initial, problem.goal, problem.actions, cap,
+                                        config.forbid, config.allow):
         if time.perf_counter() - t_start > config.time_budget_s:
             records.append(SkeletonRecord("-", (), "skipped", "time budget exhausted"))
             break
+        if cap is None and proof is None and best is None and len(skeleton) > FIRST_HORIZON:
+            t_proof = time.perf_counter()
+            proof = force_reachability(problem, config.forbid, config.allow, deadline=t_start + config.time_budget_s)
+            times["search+precheck"] += time.perf_counter() - t_proof
+            log.info("no plan up to %d steps; force reachability over %d states: goal %s", FIRST_HORIZON,
+                     proof.states, "reachable" if proof.goal_reachable else "unreachable")
+            if not proof.complete:
+                records.append(SkeletonRecord("-", (), "skipped", "time budget exhausted"))
+                break
+            if proof.proves_infeasible:
+                break
+        longest = len(skeleton)
         strategy = skeleton.strategy(problem.tag_order)
         signature = _signature(skeleton, arm_names) if config.mode == "best" else strategy
         if best is not None and config.mode == "first":
@@ -384,7 +410,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         out_of_time = any(r.outcome == "skipped" and "time budget" in r.reason for r in records)
         tried = sum(r.outcome != "skipped" for r in records)
         reason = (f"time budget of {config.time_budget_s:g} s exhausted after {tried} skeletons, none feasible"
-                  if out_of_time else f"no skeleton up to {config.max_length} steps is feasible") + (
+                  if out_of_time else _exhausted_reason(cap, longest, proof)) + (
             f" ({failed} solved but failed the verification)" if failed else "") + (
             f" ({replay_failed} verified but failed the MuJoCo replay)" if replay_failed else "")
         return PlanResult(False, "", (), math.inf, 0.0, tuple(records), times, reason)
@@ -456,6 +482,16 @@ def _payload(problem: Problem, segment) -> Payload | None:
     masses = np.array([problem.object_masses_kg[obj] for obj, _ in held])
     coms = np.array([T[:3, :3] @ centroid_m(problem.object_shapes.get(obj, ())) + T[:3, 3] for obj, T in held])
     return Payload(float(masses.sum()), np.average(coms, axis=0, weights=masses))
+
+
+def _exhausted_reason(cap: int | None, longest: int, proof) -> str:
+    """Why a search that kept within its time budget found no plan."""
+    if cap is not None:
+        return f"no skeleton up to {cap} steps is feasible"
+    if proof is not None and proof.proves_infeasible:
+        return (f"no skeleton up to {FIRST_HORIZON} steps is feasible, and none of any length can pass the force "
+                f"pre-check (no goal state among the {proof.states} symbolic states it allows)")
+    return f"no skeleton of any length is feasible (the skeleton space ends at {longest} steps)"
 
 
 def _dynamic_check(problem: Problem, candidate: PlanResult, config: PlannerConfig, times: dict) -> DynamicCheck:
