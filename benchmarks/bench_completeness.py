@@ -1,0 +1,78 @@
+"""Search completeness on seeded random bottle variants: every (twist, fixture) pair alone.
+
+For each variant (table and finger friction, twist and push, one or two arms, mat or not,
+bottle on the table or the mat) and each pair of one twist tag and one fixture tag, the
+force-only analysis (``lgp.force_reachability`` with only that pair allowed: can any skeleton
+pass the force pre-check?) says whether the pair is force-feasible, and the planner (mode
+first, the pair alone, no replay) says whether it finds a plan. A plan for a force-infeasible
+pair is a soundness violation (must be 0); a force-feasible pair without a plan is a miss,
+listed with the planner's reason. Prints one row per pair and the totals.
+
+    python benchmarks/bench_completeness.py [--count 30] [--seed 0] [--budget 60]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from lgp import PlannerConfig, solve
+from lgp.force_reachability import force_reachability
+from problems import bottle
+
+TWISTS = ("GT", "PT", "FT", "TT")
+
+
+def variant(rng) -> dict:
+    """One seeded bottle variant's factory arguments."""
+    mat = bool(rng.random() < 0.7)
+    on_mat = mat and bool(rng.random() < 0.3)
+    return {"arms": int(rng.integers(1, 3)), "mat": mat, "bottle_on": "mat" if on_mat else "table",
+            "table_mu": round(float(rng.uniform(0.15, 0.7)), 3), "finger_mu": round(float(rng.uniform(0.4, 1.1)), 3),
+            "t_z_nm": round(float(rng.uniform(0.1, 0.4)), 3), "f_z_n": round(float(rng.uniform(5.0, 15.0)), 2)}
+
+
+def fixtures(kwargs: dict) -> tuple[str, ...]:
+    out = ["SF(T)", "VF"] + (["SF(M)"] if kwargs["mat"] else [])
+    return tuple(out + (["RF"] if kwargs["arms"] == 2 else []))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--count", type=int, default=30)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--budget", type=float, default=60.0, help="time budget per pair [s]")
+    args = parser.parse_args()
+    rng = np.random.default_rng(args.seed)
+    feasible = found = violations = 0
+    misses = []
+    print("| variant | pair | force-feasible | found | steps | seconds | reason |")
+    print("|---|---|---|---|---|---|---|")
+    for k in range(args.count):
+        kwargs = variant(rng)
+        problem = bottle.problem(**kwargs)
+        for twist in TWISTS:
+            for fixture in fixtures(kwargs):
+                allow = frozenset({twist, fixture})
+                force_ok = force_reachability(problem, allow=allow).goal_reachable
+                t0 = time.perf_counter()
+                result = solve(problem, PlannerConfig(allow=allow, time_budget_s=args.budget))
+                seconds = time.perf_counter() - t0
+                feasible += force_ok
+                found += result.found
+                if result.found and not force_ok:
+                    violations += 1
+                if force_ok and not result.found:
+                    misses.append((k, twist, fixture, result.reason))
+                print(f"| {k} {kwargs} | {twist}+{fixture} | {'yes' if force_ok else 'no'} | "
+                      f"{'yes' if result.found else 'no'} | {len(result.steps) or ''} | {seconds:.1f} | "
+                      f"{'' if result.found else result.reason[:120]} |", flush=True)
+    share = found / feasible if feasible else float("nan")
+    print(f"\n{args.count} variants: {feasible} force-feasible pairs, {found} found ({share:.0%}), "
+          f"{violations} soundness violations, {len(misses)} misses")
+
+
+if __name__ == "__main__":
+    main()
