@@ -99,13 +99,13 @@ def test_patch_friction_maps_radius_to_torsion():
 
 def test_patch_contact_slips_in_torsion_at_the_ellipsoid_limit(record_property):
     result = ramp_until_slip("patch", "torsion")
-    record_property("torsion_ratio", result.ratio)
+    record_property("torsion_ratio", float(result.ratio))
     assert result.ratio == pytest.approx(1.0, rel=TORSION_REL_TOL)
 
 
 def test_patch_contact_slides_at_mu_n(record_property):
     result = ramp_until_slip("patch", "sliding")
-    record_property("sliding_ratio", result.ratio)
+    record_property("sliding_ratio", float(result.ratio))
     assert result.ratio == pytest.approx(1.0, rel=SLIDING_REL_TOL)
 
 
@@ -117,5 +117,5 @@ def test_patch_contact_slides_at_mu_n(record_property):
 ])
 def test_planted_faults_fail_the_torsion_check(fault, contact, physics, record_property):
     result = ramp_until_slip(contact, "torsion", physics)
-    record_property("torsion_ratio", result.ratio)
+    record_property("torsion_ratio", float(result.ratio))
     assert abs(result.ratio - 1.0) > TORSION_REL_TOL, fault
