@@ -81,17 +81,32 @@ def _summary(result: PlanResult) -> str:
     if result.replay is not None:
         lines.append(_replay_summary(result.replay))
     lines.append("times [s]: " + ", ".join(f"{k} {v:.3f}" for k, v in result.times_s.items()))
-    seen = set()
     lines.append("other strategies:")
-    for record in result.records:
-        if record.strategy in seen or record.strategy == result.strategy:
-            continue
-        seen.add(record.strategy)
+    shown = _furthest_records(result)
+    for record in shown:
         lines.append(f"  {record.strategy} ({len(record.actions)} steps): {record.outcome}: {record.reason}")
-    if not seen:
+    if not shown:
         lines.append("  none tried before this plan (mode first stops at the first feasible skeleton; "
                      "--mode best compares them all)")
     return "\n".join(lines)
+
+
+FURTHEST = ("replay_failed", "verification_failed", "robust_infeasible", "nlp_infeasible", "nlp_error",
+            "not_modelled", "solved", "pruned", "skipped")
+"""Record outcomes from the furthest a skeleton got to the least far: the summary shows, per
+strategy, its skeleton that got furthest (the first such one)."""
+
+
+def _furthest_records(result: PlanResult) -> list:
+    """Per strategy other than the plan's (in order of first appearance), its record that got furthest."""
+    best: dict = {}
+    for record in result.records:
+        if record.strategy == result.strategy:
+            continue
+        rank = FURTHEST.index(record.outcome) if record.outcome in FURTHEST else len(FURTHEST)
+        if record.strategy not in best or rank < best[record.strategy][0]:
+            best[record.strategy] = (rank, record)
+    return [record for _, record in best.values()]
 
 
 def _replay_summary(check) -> str:
