@@ -29,9 +29,17 @@ def test_bottle_on_mat_twists_by_grasp():
 
 
 @pytest.mark.slow
-def test_same_seed_same_plan():
+def test_same_seed_same_plan(monkeypatch):
+    """Same seed, same plan, as long as no wall-clock limit cuts a solve short: the IPOPT and
+    seeding time limits are raised tenfold here, so a loaded machine (the suite runs on two
+    workers) cannot end one run's solve earlier than the other's (it did, once, in CI)."""
+    from lgp.nlp.keyframes.nlp import IPOPT_OPTIONS
+
+    monkeypatch.setitem(IPOPT_OPTIONS, "ipopt.max_cpu_time", 20.0)
+    monkeypatch.setitem(IPOPT_OPTIONS, "ipopt.max_wall_time", 20.0)
     problem = bottle.problem(table_mu=0.2, arms=2)
-    a, b = solve(problem, PlannerConfig(seed=3)), solve(problem, PlannerConfig(seed=3))
+    config = PlannerConfig(seed=3, nlp_time_per_step_s=30.0, time_budget_s=600.0)
+    a, b = solve(problem, config), solve(problem, config)
     assert a.strategy == b.strategy and len(a.steps) == len(b.steps)
     for sa, sb in zip(a.steps, b.steps, strict=True):
         assert sa.action == sb.action
