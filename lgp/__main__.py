@@ -241,8 +241,7 @@ def _replay(args) -> int:
 
     print(f"replaying {args.plan} in MuJoCo", flush=True)
     report, recorded = replay_plan_file(args.plan)
-    status = "passed" if report.passed else "failed"
-    check = DynamicCheck("mujoco", status, "" if report.passed else str(report.first_failure), report)
+    check = DynamicCheck.from_replay(report)
     print(_replay_summary(check))
     if recorded is None or recorded["status"] == "not_modelled":
         print("the file holds no replay of this plan to compare with")

@@ -47,7 +47,6 @@ def force_reachability(problem: Problem, forbid: frozenset = frozenset(), allow:
     seen: set[State] = {problem.initial}
     queue: deque[State] = deque([problem.initial])
     ruled_out: dict = {}
-    checked: dict = {}
     while queue:
         if deadline is not None and time.perf_counter() > deadline:
             return Reachability(False, len(seen), False, ruled_out)
@@ -61,14 +60,10 @@ def force_reachability(problem: Problem, forbid: frozenset = frozenset(), allow:
             if successor in seen:
                 continue
             sem = problem.semantics(act, state)
-            if sem.forceful:
-                key = (act.label, state)
-                if key not in checked:
-                    check = check_action(0, act.label, sem)
-                    checked[key] = check.feasible
-                    if not check.feasible:
-                        ruled_out.setdefault(act.label, check.reason().removeprefix("step 0 "))
-                if not checked[key]:
+            if sem.forceful:   # each state is expanded once: every (action, state) is checked once
+                check = check_action(0, act.label, sem)
+                if not check.feasible:
+                    ruled_out.setdefault(act.label, check.reason().removeprefix("step 0 "))
                     continue
             seen.add(successor)
             queue.append(successor)

@@ -4,7 +4,8 @@
 ``ReloadedPlan``: the problem, rebuilt by calling the recipe the file records
 (``Problem.recipe``) and checked against the object poses the file holds; a ``PlanResult``
 with the plan's steps, paths and timed trajectories; and the replay settings of the planner
-that wrote it. ``replay_plan_file(path)`` simulates it in MuJoCo as ``solve`` did, so a plan
+that wrote it. Numbers are read with ``float`` (the file writes non-finite ones as "inf",
+"-inf", "nan"). ``replay_plan_file(path)`` simulates it in MuJoCo as ``solve`` did, so a plan
 written by one process can be checked in another.
 """
 
@@ -20,8 +21,8 @@ import numpy as np
 
 from lgp.errors import LgpError
 from lgp.nlp.paths import PathSegment
-from lgp.plan_file import PlanFileError, load_plan
-from lgp.planner import PlanResult, Step
+from lgp.plan_file import PlanFileError, load_plan, replay_record
+from lgp.planner import DynamicCheck, PlanResult, Step
 from lgp.problem import Problem
 from lgp.sim.plan_replay import MujocoReplay, MujocoReplayConfig, replay_plan_mujoco
 from lgp.timing import TimedTrajectory
@@ -41,11 +42,6 @@ class ReloadedPlan:
     replay_world: dict
 
 
-def _number(value) -> float:
-    """A number of the file (non-finite floats are written as "inf", "-inf", "nan")."""
-    return float(value)
-
-
 def _from_record(default, record: dict, where: str):
     """The frozen dataclass ``default`` with the fields ``record`` gives (nested dataclasses and
     tuples rebuilt after the default's own field types)."""
@@ -59,7 +55,7 @@ def _from_record(default, record: dict, where: str):
         elif isinstance(current, tuple):
             value = tuple(value)
         elif isinstance(current, float):
-            value = _number(value)
+            value = float(value)
         changes[f.name] = value
     try:
         return dataclasses.replace(default, **changes)
@@ -99,10 +95,10 @@ def _step(record: dict) -> Step:
     vectors = {k: np.asarray(v, dtype=float) for k, v in record["wrenches"].items()}
     return Step(index=record["index"], action=record["action"], params=dict(record["params"]),
                 configurations={a: np.asarray(q, dtype=float) for a, q in record["configurations_rad"].items()},
-                margins={k: _number(v) for k, v in record["margins"].items()}, wrenches=vectors,
+                margins={k: float(v) for k, v in record["margins"].items()}, wrenches=vectors,
                 object_poses={k: np.asarray(T, dtype=float) for k, T in record["object_poses"].items()},
-                probability=None if record["probability"] is None else _number(record["probability"]),
-                cost=None if record["cost"] is None else _number(record["cost"]),
+                probability=None if record["probability"] is None else float(record["probability"]),
+                cost=None if record["cost"] is None else float(record["cost"]),
                 arm_wrenches={a: np.asarray(w, dtype=float) for a, w in record["arm_wrenches"].items()},
                 grasps={a: float(t) for a, t in record["grasps"].items()}, releases=tuple(record["releases"]))
 
@@ -128,15 +124,15 @@ def reload_plan(doc: dict) -> ReloadedPlan:
     problem = rebuild_problem(doc)
     steps = tuple(_step(r) for r in doc["steps"])
     moves = [_move(r["index"], r["trajectory"]) for r in doc["steps"] if r["trajectory"] is not None]
-    result = PlanResult(found=True, strategy=doc["strategy"], steps=steps, cost=_number(doc["cost"]),
-                        probability=_number(doc["probability"]), records=(), times_s={},
+    result = PlanResult(found=True, strategy=doc["strategy"], steps=steps, cost=float(doc["cost"]),
+                        probability=float(doc["probability"]), records=(), times_s={},
                         paths=tuple(m[0] for m in moves), trajectories=tuple(m[1] for m in moves))
     planner = doc["planner"]
     for key in ("replay_config", "replay_world"):
         if key not in planner:
             raise PlanFileError(f"plan file: planner.{key} is missing")
     config = _from_record(MujocoReplayConfig(), planner["replay_config"], "planner.replay_config")
-    world = {k: _number(v) for k, v in planner["replay_world"].items()}
+    world = {k: float(v) for k, v in planner["replay_world"].items()}
     return ReloadedPlan(problem, result, config, world)
 
 
@@ -155,11 +151,7 @@ def replay_plan_file(path: str | Path) -> tuple[MujocoReplay, dict]:
 def differences(report: MujocoReplay, recorded: dict, tolerance: float = 1e-9) -> list[str]:
     """Where ``report`` differs from a plan file's replay record: passed flag, step count, and
     every numeric or text field of every step (numbers within ``tolerance``, relative)."""
-    from lgp.plan_file import replay_record
-    from lgp.planner import DynamicCheck
-
-    status = "passed" if report.passed else "failed"
-    mine = replay_record(DynamicCheck("mujoco", status, "" if report.passed else str(report.first_failure), report))
+    mine = replay_record(DynamicCheck.from_replay(report))
     out = []
     if mine["passed"] != recorded["passed"]:
         out.append(f"passed: {mine['passed']} here, {recorded['passed']} in the file")

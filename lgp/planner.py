@@ -39,7 +39,7 @@ from lgp.nlp.paths import PathSegment, plan_paths
 from lgp.precheck import GRID_POINTS, check_action
 from lgp.problem import Problem
 from lgp.robustness import ParamKind, PerturbationSizes
-from lgp.sim.plan_replay import MujocoReplay, MujocoReplayConfig, replay_plan_mujoco
+from lgp.sim.plan_replay import ENGINE, MujocoReplay, MujocoReplayConfig, replay_plan_mujoco
 from lgp.timing import (
     PANDA_ACCELERATION_LIMITS_RAD_S2,
     TORQUE_HEADROOM,
@@ -208,6 +208,13 @@ class DynamicCheck:
     @property
     def passed(self) -> bool:
         return self.status == "passed"
+
+    @classmethod
+    def from_replay(cls, report: MujocoReplay) -> DynamicCheck:
+        """The check of a finished MuJoCo replay: passed, or failed at its first failure."""
+        if report.passed:
+            return cls(ENGINE, "passed", "", report)
+        return cls(ENGINE, "failed", str(report.first_failure), report)
 
 
 @dataclass(frozen=True)
@@ -447,7 +454,7 @@ def _time_paths(problem: Problem, paths, times: dict, steps=()):
     for segment in paths:
         arm = problem.arm(segment.arm)
         payload = _payload(problem, segment)
-        scale = _carry_acceleration_scale(arm, segment, steps) if payload is not None else 1.0
+        scale = _carry_acceleration_scale(segment, steps) if payload is not None else 1.0
         try:
             limits = Limits.from_arm(arm, acceleration_scale=scale * ACCELERATION_MARGIN, effort_scale=TORQUE_HEADROOM)
             trajectories.append(time_path(arm, segment.waypoints, payload, limits,
@@ -459,9 +466,10 @@ def _time_paths(problem: Problem, paths, times: dict, steps=()):
     return tuple(trajectories), tuple(failures)
 
 
-def _carry_acceleration_scale(arm, segment, steps) -> float:
+def _carry_acceleration_scale(segment, steps) -> float:
     """Joint acceleration scale in (0, 1] keeping a carried load's inertia within its grasp: from
-    the smallest grasp margin of the arm's lift chains among the plan's steps before the move."""
+    the grasp margin of the latest lift chain of the held object among the plan's steps before
+    the move."""
     held = [obj for obj, (arm, _) in (segment.world.held.items() if segment.world else ()) if arm == segment.arm]
     margins = [s.load_margins[obj] for s in steps if s.index < segment.step for obj in held if obj in s.load_margins]
     if not margins:
@@ -510,9 +518,7 @@ def _dynamic_check(problem: Problem, candidate: PlanResult, config: PlannerConfi
         return DynamicCheck("mujoco", "not_modelled", f"the simulation could not run: {err}")
     finally:
         times["replay"] = times.get("replay", 0.0) + time.perf_counter() - t0
-    if report.passed:
-        return DynamicCheck("mujoco", "passed", "", report)
-    return DynamicCheck("mujoco", "failed", str(report.first_failure), report)
+    return DynamicCheck.from_replay(report)
 
 
 def _force_values(problem: Problem, skeleton: Skeleton, solution) -> dict:

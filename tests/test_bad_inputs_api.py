@@ -241,21 +241,17 @@ def test_factory_refusals(call, field, valid):
     _refusal(info, field, valid)
 
 
-@pytest.mark.parametrize(("make", "field", "valid"), [c[1:] for c in PROBLEM_FILES],
-                         ids=[c[0] for c in PROBLEM_FILES])
-def test_problem_file_refusals(tmp_path, make, field, valid):
-    path = make(tmp_path)
-    with pytest.raises(ProblemError) as info:
-        problem_from_toml(path)
-    assert str(path) in _refusal(info, field, valid)
+FILE_CASES = [(name, problem_from_toml, *rest) for name, *rest in PROBLEM_FILES] + [
+    (name, load_scenarios, *rest) for name, *rest in SCENARIO_FILES]
+"""Problem files (read by problem_from_toml) and scenario files (load_scenarios)."""
 
 
-@pytest.mark.parametrize(("make", "field", "valid"), [c[1:] for c in SCENARIO_FILES],
-                         ids=[c[0] for c in SCENARIO_FILES])
-def test_scenario_file_refusals(tmp_path, make, field, valid):
+@pytest.mark.parametrize(("read", "make", "field", "valid"), [c[1:] for c in FILE_CASES],
+                         ids=[c[0] for c in FILE_CASES])
+def test_problem_and_scenario_file_refusals(tmp_path, read, make, field, valid):
     path = make(tmp_path)
     with pytest.raises(ProblemError) as info:
-        load_scenarios(path)
+        read(path)
     assert str(path) in _refusal(info, field, valid)
 
 

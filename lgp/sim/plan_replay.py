@@ -62,6 +62,7 @@ import mujoco
 import numpy as np
 
 from lgp.errors import ModelError
+from lgp.mechanics.beam import G_STANDARD
 from lgp.sim.control import JointSample, JointTrackingController, MinimumJerk
 from lgp.sim.impedance_control import CartesianImpedanceController
 from lgp.sim.plan_scene import CAP_SHAPE, TOOL, PlanScene, SceneOptions, build_plan_scene, pad_geom, palm_geom
@@ -76,7 +77,6 @@ GRASP_TWISTS = ("grasp_twist", "finger_twist_nut")
 """Twists whose fingers close on the part they turn."""
 PLACES = ("place", "weight_fixture")
 """Actions that set a held object down on a surface (args: arm, object, surface)."""
-GRAVITY_M_S2 = 9.81
 APPROACH_SHARE = 0.2
 """Share of a carrying move's duration at its end in which the carried object may touch the
 surface it is set down on next [-]."""
@@ -442,13 +442,8 @@ class _Runner:
         """Pairs of the object of ``body_id`` with every body or box it touches now (what it rests
         on, as an arm grasps it to lift it off)."""
         mine = self.body_geoms(body_id)
-        out = set()
-        for contact in self.data.contact[:self.data.ncon]:
-            g1, g2 = int(contact.geom1), int(contact.geom2)
-            if (g1 in mine) != (g2 in mine):
-                other = g2 if g1 in mine else g1
-                out.add(frozenset((self.geom_owner[g1 if g1 in mine else g2], self.geom_owner[other])))
-        return out
+        return {frozenset((self.geom_owner[g1], self.geom_owner[g2]))
+                for g1, g2 in self.data.contact.geom[:self.data.ncon] if (g1 in mine) != (g2 in mine)}
 
     def _body_name(self, geom: int) -> str:
         """The geom's body, or the geom itself on the world body (table, mat, vise parts)."""
@@ -466,7 +461,7 @@ class _Runner:
         for arm, body in self.held.items():
             T = np.linalg.inv(self._T_tcp(arm)) @ self.scene.T_world_body(self.data, body)
             self.watch.grasps.append((arm, body, T))
-            targets = {g for g in range(self.model.ngeom) if self.model.geom_bodyid[g] == body}
+            targets = self.body_geoms(body)
             for side in ("left", "right"):
                 self.watch.relied[f"{arm} {side} pad on {self.model.body(body).name}"] = (
                     {self.geom_id[pad_geom(arm, side)]}, targets)
@@ -844,7 +839,7 @@ def _twist(runner: _Runner, i, step, act, t0) -> StepReport:
     planned_normal = math.nan   # what a surface fixture must carry: the weights and the push
     if runner.watch.base_force_geoms is not None:
         body_weight = owner.mass_kg + float(scene.physical.get("cap_mass", 0.0))
-        planned_normal = body_weight * GRAVITY_M_S2 - float(force_world[2])
+        planned_normal = body_weight * G_STANDARD - float(force_world[2])
     if abs(turned) >= config.limits.turn_fraction * abs(angle) and np.sign(turned) == np.sign(commanded):
         runner.cap_unlocked = True
     report = runner.end_step(i, step.action, "twist", runner.data.time - t0, cap_turn_rad=turned,
