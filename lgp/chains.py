@@ -5,17 +5,16 @@ ground (or the robot base). The chain's wrench is the one its first body must re
 the task frame; loads (weights of carried bodies) join it from a given joint on. Every joint
 sees the sum expressed in its own frame and turns it into a signed margin (>= 0: stable).
 
-Everything is evaluated from one mapping ``values`` of named quantities: physical parameters
-(friction, forces, radii), continuous decisions of the action (extra force, grasp angle) and,
-for robot joints, the gravity torques ``g:<arm>`` and the LOCAL frame Jacobian ``J:<arm>`` of the
-arm's tool frame. Values may be floats, numpy arrays with a leading batch axis (Monte-Carlo) or
-CasADi symbols (NLP): the same chain object serves the force pre-check, the NLP and robustness.
+Everything is evaluated from one :class:`lgp.chain_inputs.ChainInputs`: the physical parameters,
+the action's continuous choices and, for robot joints, each arm's kinematics. Its values may be
+floats, numpy arrays with a leading batch axis (Monte-Carlo) or CasADi expressions (NLP): the same
+chain object serves the force pre-check, the NLP, the robustness estimate and the verification.
 
 Example
 -------
 >>> chain = Chain("fixture", wrench=lambda v: -task_wrench(v),
 ...               joints=(ChainJoint("base on table", frame=base_frame, margin=base_margin),))
->>> chain.margins(values)   # doctest: +SKIP
+>>> chain.margins(inputs)   # doctest: +SKIP
 {'base on table': 0.42}
 """
 
@@ -27,18 +26,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from lgp import spatial
+from lgp.chain_inputs import ChainInputs
 
-Values = Mapping[str, object]
-PoseFn = Callable[[Values], object]
-"""values -> T_task_joint, the joint frame's pose in the task frame (4x4)."""
-WrenchFn = Callable[[Values], object]
-"""values -> a wrench [N, N·m] (numpy (..., 6) or CasADi 6x1)."""
-MarginFn = Callable[[Values, object], object]
-"""(values, wrench in the joint frame) -> signed margin (numpy (...,) or (..., n); CasADi)."""
+PoseFn = Callable[[ChainInputs], object]
+"""inputs -> T_task_joint, the joint frame's pose in the task frame (4x4)."""
+WrenchFn = Callable[[ChainInputs], object]
+"""inputs -> a wrench [N, N·m] (numpy (..., 6) or CasADi 6x1)."""
+MarginFn = Callable[[ChainInputs, object], object]
+"""(inputs, wrench in the joint frame) -> signed margin (numpy (...,) or (..., n); CasADi)."""
 VariableFn = Callable[[str, int, float, float, float], object]
 """(name, size, lower, upper, initial) -> a new NLP decision variable (CasADi column)."""
-RowsFn = Callable[[Values, object, VariableFn], list]
-"""(values, CasADi wrench in the joint frame, new_variable) -> ``[(name, expr, lower, upper)]``:
+RowsFn = Callable[[ChainInputs, object, VariableFn], list]
+"""(inputs, CasADi wrench in the joint frame, new_variable) -> ``[(name, expr, lower, upper)]``:
 the joint's stability as NLP rows over auxiliary variables it creates (multipliers, splits)."""
 
 
@@ -76,8 +75,8 @@ class ChainJoint:
     """The NLP form of a joint whose margin has no CasADi form (``symbolic`` False): rows over
     auxiliary variables, e.g. the friction-cone multipliers of the beam's corners."""
     contact: bool = True
-    """A contact or grasp, whose frame orientation is uncertain (its ``frame_angle_key`` rotates
-    it in the Monte-Carlo); False for robot joints."""
+    """A contact or grasp, whose frame orientation is uncertain (``ChainInputs.frame_angles``
+    rotates it in the Monte-Carlo); False for robot joints."""
 
 
 @dataclass(frozen=True)
@@ -100,48 +99,36 @@ class Chain:
     """The object whose weight this chain holds up (a lift), if any: its smallest margin is how
     much inertial load the carrying moves may add (``Step.load_margins``)."""
 
-    def joint_wrenches(self, values: Values, with_kinematics: bool = True,
+    def joint_wrenches(self, inputs: ChainInputs, with_kinematics: bool = True,
                        wrench_offset=None) -> dict[str, object]:
         """The wrench each joint transmits, in that joint's frame [N, N·m].
 
         ``wrench_offset`` (task frame, numpy ``(..., 6)``) is added to the chain's wrench.
         """
         out = {}
-        chain_wrench = self.wrench(values)
+        chain_wrench = self.wrench(inputs)
         if wrench_offset is not None:
             chain_wrench = chain_wrench + wrench_offset
         for index, joint in enumerate(self.joints):
             if joint.needs_kinematics and not with_kinematics:
                 continue
-            T_joint_task = spatial.inverse(joint.frame(values))
+            T_joint_task = spatial.inverse(joint.frame(inputs))
             total = spatial.transform_wrench(T_joint_task, chain_wrench)
             for load in self.loads:
                 if load.from_joint <= index:
-                    T_joint_load = spatial.compose(T_joint_task, load.frame(values))
-                    total = total + spatial.transform_wrench(T_joint_load, load.wrench(values))
-            angles = values.get(frame_angle_key(joint.label)) if joint.contact else None
+                    T_joint_load = spatial.compose(T_joint_task, load.frame(inputs))
+                    total = total + spatial.transform_wrench(T_joint_load, load.wrench(inputs))
+            angles = inputs.frame_angles.get(joint.label) if joint.contact else None
             if angles is not None and not spatial.is_symbolic(total):
                 total = _rotate_into(angles, total)
             out[joint.label] = total
         return out
 
-    def margins(self, values: Values, with_kinematics: bool = True, wrench_offset=None) -> dict[str, object]:
+    def margins(self, inputs: ChainInputs, with_kinematics: bool = True, wrench_offset=None) -> dict[str, object]:
         """Signed margin of every joint, keyed ``"<chain>: <joint label>"``."""
-        wrenches = self.joint_wrenches(values, with_kinematics, wrench_offset)
-        return {f"{self.name}: {joint.label}": joint.margin(values, wrenches[joint.label])
+        wrenches = self.joint_wrenches(inputs, with_kinematics, wrench_offset)
+        return {f"{self.name}: {joint.label}": joint.margin(inputs, wrenches[joint.label])
                 for joint in self.joints if joint.label in wrenches}
-
-
-def frame_angle_key(label: str) -> str:
-    """Values key of a contact joint's frame perturbation: a rotation vector [rad] (3,) that turns
-    the joint frame about its origin (nominal zero; absent: unperturbed)."""
-    return f"frame_angle:{label}"
-
-
-def frame_angle_values(chains) -> dict[str, np.ndarray]:
-    """Nominal (zero) frame perturbations of every contact joint of ``chains``; perturbed as
-    ``ParamKind.FRAME_ANGLE`` they model contact normals known only to a few degrees."""
-    return {frame_angle_key(j.label): np.zeros(3) for c in chains for j in c.joints if j.contact}
 
 
 def _rotate_into(angles, wrench):
@@ -163,20 +150,20 @@ def worst_margin(margins: Mapping[str, object]) -> tuple[str, float]:
 
 
 def constant_pose(T) -> PoseFn:
-    """A PoseFn that ignores the values (a joint frame fixed in the task frame)."""
+    """A PoseFn that ignores the inputs (a joint frame fixed in the task frame)."""
     T = np.asarray(T, dtype=float)
-    return lambda values: T
+    return lambda inputs: T
 
 
 def gravity_wrench(mass_key: str, g_mps2: float = 9.81) -> WrenchFn:
-    """Weight of a body of mass ``values[mass_key]`` [kg] as a wrench in the task axes.
+    """Weight of a body of mass ``inputs.param(mass_key)`` [kg] as a wrench in the task axes.
 
-    ``values["R_task_world"]`` is the world's rotation in the task frame (3x3), so the weight
+    ``inputs.R_task_world`` is the world's rotation in the task frame (3x3), so the weight
     ``(0, 0, -m g)`` in the world is ``R_task_world · (0, 0, -m g)`` in task axes.
     """
-    def wrench(values: Values):
-        mass = values[mass_key]
-        R = values["R_task_world"]
+    def wrench(inputs: ChainInputs):
+        mass = inputs.param(mass_key)
+        R = inputs.R_task_world
         down = np.array([0.0, 0.0, -g_mps2])
         if spatial.is_symbolic(mass, R):
             force = spatial.matvec(R, down) * mass

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from lgp import robustness
-from lgp.chains import frame_angle_values
+from lgp.chain_inputs import ChainInputs, chain_inputs, nominal_choices, random_variables, with_sample
 from lgp.errors import ConfigError, LgpError, ModelError
 from lgp.force_reachability import force_reachability
 from lgp.geometry import centroid_m
@@ -38,7 +38,7 @@ from lgp.nlp import keyframes
 from lgp.nlp.paths import PathSegment, plan_paths
 from lgp.precheck import GRID_POINTS, check_action
 from lgp.problem import Problem
-from lgp.robustness import ParamKind, PerturbationSizes
+from lgp.robustness import PerturbationSizes
 from lgp.sim.plan_replay import ENGINE, MujocoReplay, MujocoReplayConfig, replay_plan_mujoco
 from lgp.timing import (
     PANDA_ACCELERATION_LIMITS_RAD_S2,
@@ -358,7 +358,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
                                           time_s=time.perf_counter() - t_sk))
             continue
         t_rob = time.perf_counter()
-        steps, cost, probability, step_values = _score(problem, skeleton, nlp, solution, choices, config)
+        steps, cost, probability, step_inputs = _score(problem, skeleton, nlp, solution, choices, config)
         refinement = None
         if solution.seed_x is not None:
             seed = keyframes.solution_at(nlp, solution.seed_x)
@@ -369,7 +369,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
                                     kept)
             if kept == "seed":
                 solution = seed
-                steps, cost, probability, step_values = seed_scored
+                steps, cost, probability, step_inputs = seed_scored
         times["robustness"] += time.perf_counter() - t_rob
         solved_signatures.add(signature)
         if config.robust and math.isinf(cost):
@@ -384,7 +384,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
                                           f"cost {cost:.3f}, Pr {probability:.2f} (not better than the best)", cost,
                                           probability, time.perf_counter() - t_sk))
             continue
-        paths, verification = _check(problem, nlp, solution, step_values, config, times)
+        paths, verification = _check(problem, nlp, solution, step_inputs, config, times)
         if not verification.passed:   # a plan that collides or misses a contact is not the answer
             solved_signatures.discard(signature)
             nlp_failures[signature] = nlp_failures.get(signature, 0) + 1
@@ -408,7 +408,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         records.append(SkeletonRecord(strategy, skeleton.names, "solved",
                                       f"cost {cost:.3f}, Pr {probability:.2f}", cost, probability,
                                       time.perf_counter() - t_sk))
-        best = (strategy, skeleton, cost, probability, steps, nlp, solution, step_values, paths, verification,
+        best = (strategy, skeleton, cost, probability, steps, nlp, solution, step_inputs, paths, verification,
                 refinement, trajectories, timing_failures, dynamic)
     if best is None:
         _close_times(times, t_start)
@@ -421,7 +421,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
             f" ({failed} solved but failed the verification)" if failed else "") + (
             f" ({replay_failed} verified but failed the MuJoCo replay)" if replay_failed else "")
         return PlanResult(False, "", (), math.inf, 0.0, tuple(records), times, reason)
-    (strategy, skeleton, cost, probability, steps, nlp, solution, step_values, paths, verification, refinement,
+    (strategy, skeleton, cost, probability, steps, nlp, solution, step_inputs, paths, verification, refinement,
      trajectories, timing_failures, dynamic) = best
     _close_times(times, t_start)
     return PlanResult(True, strategy, steps, cost, probability, tuple(records), times,
@@ -532,7 +532,7 @@ def _force_values(problem: Problem, skeleton: Skeleton, solution) -> dict:
     return out
 
 
-def _check(problem, nlp, solution, step_values, config: PlannerConfig, times: dict):
+def _check(problem, nlp, solution, step_inputs, config: PlannerConfig, times: dict):
     """(paths, verification) of a solved skeleton; the seconds go to times["paths"], ["verify"]."""
     paths: tuple[PathSegment, ...] = ()
     if config.paths:
@@ -541,7 +541,7 @@ def _check(problem, nlp, solution, step_values, config: PlannerConfig, times: di
         times["paths"] = times.get("paths", 0.0) + time.perf_counter() - t_paths
     t_verify = time.perf_counter()
     try:
-        verification = verify(problem, nlp, solution, step_values, paths=paths, clearance_m=config.clearance_m,
+        verification = verify(problem, nlp, solution, step_inputs, paths=paths, clearance_m=config.clearance_m,
                               max_step_m=config.max_step_m)
     except (LgpError, ValueError, RuntimeError) as err:   # reported on the plan, never raised
         verification = Verification(False, (f"verification could not run: {err}",), {}, float("nan"))
@@ -587,7 +587,7 @@ def _surrogate_sigmas(problem: Problem, skeleton: Skeleton, choices: dict, confi
         sem = problem.semantics(act, state)
         if not sem.forceful:
             continue
-        nominal = {**sem.physical, **{p.name: p.initial for p in sem.params}, **choices.get(step, {})}
+        nominal = chain_inputs(sem, {**nominal_choices(sem), **choices.get(step, {})})
         sigmas = {}
         for chain in sem.chains:
             for joint in chain.joints:
@@ -595,21 +595,13 @@ def _surrogate_sigmas(problem: Problem, skeleton: Skeleton, choices: dict, confi
                     continue
                 label = f"{chain.name}: {joint.label}"
 
-                def single(values, chain=chain, label=label):
-                    return chain.margins(values, with_kinematics=False)[label]
-                sigma = np.asarray(robustness.margin_sigma(single, *_perturbed(sem, nominal), config.perturbations))
+                def single(sample, chain=chain, label=label, nominal=nominal):
+                    return chain.margins(with_sample(nominal, sample), with_kinematics=False)[label]
+                sigma = np.asarray(robustness.margin_sigma(single, *random_variables(nominal, sem.chains, sem.kinds),
+                                                           config.perturbations))
                 sigmas[label] = float(np.max(sigma))
         out[step] = sigmas
     return out
-
-
-def _perturbed(sem, values: dict) -> tuple[dict, dict]:
-    """(values with every contact joint's nominal frame rotation, the kind of every perturbed
-    value): the domain's kinds and FRAME_ANGLE for the frames."""
-    frames = frame_angle_values(sem.chains)
-    kinds = {k: ParamKind[v] for k, v in sem.kinds.items() if k in sem.physical}
-    kinds.update({k: ParamKind.FRAME_ANGLE for k in frames})
-    return {**values, **frames}, kinds
 
 
 ROBUST_GRID_POINTS = GRID_POINTS // 2 + 1
@@ -627,7 +619,7 @@ def _robust_choice(sem, nominal_choice: dict, config: PlannerConfig, step: int) 
     fixed = {q.name: q.initial for q in sem.params if not q.affects_force}
 
     def cost(candidate):
-        return _monte_carlo(sem, {**sem.physical, **fixed, **candidate}, config, False, step).cost
+        return _monte_carlo(sem, chain_inputs(sem, {**fixed, **candidate}), config, False, step).cost
     best_cost = cost(choice)
     for _ in range(ROBUST_SWEEPS if len(force) > 1 else 1):
         for p in force:
@@ -639,14 +631,15 @@ def _robust_choice(sem, nominal_choice: dict, config: PlannerConfig, step: int) 
     return choice
 
 
-def _monte_carlo(sem, values: dict, config: PlannerConfig, with_kinematics: bool, step: int):
-    """Monte-Carlo estimate of one forceful action (``step`` selects its independent stream)."""
-    def margin_fn(sampled):
-        out = {}
+def _monte_carlo(sem, inputs: ChainInputs, config: PlannerConfig, with_kinematics: bool, step: int):
+    """Monte-Carlo estimate of one forceful action at ``inputs`` (``step`` selects its
+    independent stream)."""
+    def margin_fn(sample):
+        sampled, out = with_sample(inputs, sample), {}
         for chain in sem.chains:
             out.update(chain.margins(sampled, with_kinematics=with_kinematics))
         return out
-    return robustness.monte_carlo(margin_fn, *_perturbed(sem, values), config.perturbations,
+    return robustness.monte_carlo(margin_fn, *random_variables(inputs, sem.chains, sem.kinds), config.perturbations,
                                   seed=config.seed, stream=step + 1)
 
 
@@ -654,7 +647,7 @@ def _score(problem, skeleton, nlp, solution, choices, config):
     """Steps with nominal margins and the Monte-Carlo cost of every forceful action."""
     import casadi as ca
 
-    steps, total_cost, total_probability, step_values = [], 0.0, 1.0, {}
+    steps, total_cost, total_probability, step_inputs = [], 0.0, 1.0, {}
     x = nlp.x()
     for step, (act, state) in enumerate(zip(skeleton.actions, skeleton.states, strict=False)):
         sem = problem.semantics(act, state)
@@ -664,18 +657,12 @@ def _score(problem, skeleton, nlp, solution, choices, config):
         configs = {arm: q for (s, arm), q in solution.configurations.items() if s == step}
         margins, wrenches, probability, cost, loads, exerted = {}, {}, None, None, {}, {}
         if sem.forceful:
-            symbolic = nlp.chain_values.get(step, {})
-            keys = [k for k, v in symbolic.items() if isinstance(v, ca.SX | ca.MX)]
-            f = ca.Function("values", [x], [symbolic[k] for k in keys])
-            numeric = {k: np.array(v).squeeze() if np.array(v).shape[1] == 1 else np.array(v)
-                       for k, v in zip(keys, f(solution.x), strict=True)}
-            values = {**{k: v for k, v in symbolic.items() if k not in numeric}, **numeric, **params}
-            values = {k: (np.array(v) if isinstance(v, ca.DM) else v) for k, v in values.items()}
-            step_values[step] = values
+            inputs = _evaluated(nlp.chain_inputs[step], x, solution.x).with_choices(params)
+            step_inputs[step] = inputs
             for chain in sem.chains:
-                chain_margins = {k: float(np.min(v)) for k, v in chain.margins(values).items()}
+                chain_margins = {k: float(np.min(v)) for k, v in chain.margins(inputs).items()}
                 margins.update(chain_margins)
-                joint_wrenches = chain.joint_wrenches(values)
+                joint_wrenches = chain.joint_wrenches(inputs)
                 wrenches.update({f"{chain.name}: {k}": np.asarray(w, dtype=float).ravel()
                                  for k, w in joint_wrenches.items()})
                 if chain.carries is not None:
@@ -684,7 +671,7 @@ def _score(problem, skeleton, nlp, solution, choices, config):
                     robot = [j for j in chain.joints if j.needs_kinematics and j.label in joint_wrenches]
                     if robot:
                         exerted[chain.driven_by] = np.asarray(joint_wrenches[robot[-1].label], dtype=float).ravel()
-            estimate = _monte_carlo(sem, values, config, with_kinematics=True, step=step)
+            estimate = _monte_carlo(sem, inputs, config, with_kinematics=True, step=step)
             probability, cost = estimate.probability, estimate.cost
             total_cost += cost
             total_probability *= probability
@@ -698,4 +685,23 @@ def _score(problem, skeleton, nlp, solution, choices, config):
         steps.append(Step(step, act.label, params, configs, margins, wrenches=wrenches, object_poses=poses,
                           probability=probability, cost=cost, load_margins=loads, arm_wrenches=exerted,
                           grasps=grasps, releases=releases))
-    return tuple(steps), total_cost, total_probability, step_values
+    return tuple(steps), total_cost, total_probability, step_inputs
+
+
+def _evaluated(inputs: ChainInputs, x, x_value) -> ChainInputs:
+    """``inputs`` with every CasADi expression evaluated at the NLP solution ``x_value``
+    (columns become 1-D arrays or scalars, matrices stay 2-D)."""
+    import casadi as ca
+
+    symbolic = [v for v in inputs.leaves() if isinstance(v, ca.SX | ca.MX)]
+    evaluated = ca.Function("chain_inputs", [x], symbolic)(x_value) if symbolic else []
+    if len(symbolic) == 1:
+        evaluated = [evaluated]
+    table = {id(e): np.array(v) for e, v in zip(symbolic, evaluated, strict=True)}
+
+    def numeric(v):
+        if id(v) in table:
+            v = table[id(v)]
+            return v.squeeze() if v.shape[1] == 1 else v
+        return np.array(v) if isinstance(v, ca.DM) else v
+    return inputs.mapped(numeric)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lgp.chain_inputs import chain_inputs, nominal_choices
 from lgp.logic import Skeleton
 from lgp.problem import ActionSemantics, Problem
 
@@ -44,12 +45,12 @@ def check_action(step: int, label: str, sem: ActionSemantics) -> ActionCheck:
     force_params = [p for p in sem.params if p.affects_force]
     axes = [np.linspace(p.lower, p.upper, GRID_POINTS) for p in force_params]
     grid = np.array(list(itertools.product(*axes))) if axes else np.zeros((1, 0))
-    values = dict(sem.physical)
-    values.update({p.name: p.initial for p in sem.params if not p.affects_force})
-    values.update({p.name: grid[:, i] for i, p in enumerate(force_params)})
+    choices = nominal_choices(sem)
+    choices.update({p.name: grid[:, i] for i, p in enumerate(force_params)})
+    inputs = chain_inputs(sem, choices)
     margins = {}
     for chain in sem.chains:
-        for key, m in chain.margins(values, with_kinematics=False).items():
+        for key, m in chain.margins(inputs, with_kinematics=False).items():
             m = np.asarray(m, dtype=float)
             margins[key] = np.broadcast_to(m.reshape(m.shape[:1] + (-1,)).min(axis=-1)
                                            if m.ndim > 1 else m, (len(grid),))

@@ -33,7 +33,7 @@ are reproducible by seed and do not change when other parameters are added; ``st
 appends k, and the planner gives forceful action number ``step`` the stream ``step + 1``: the
 actions' samples are independent, so multiplying their probabilities into ``Pr[plan]`` is exact
 for the sampled model. FRAME_ANGLE parameters are the contact joints' frame rotations
-(:func:`lgp.chains.frame_angle_values`), one rotation vector per contact or grasp.
+(:func:`lgp.chain_inputs.random_variables`), one rotation vector per contact or grasp.
 """
 
 from __future__ import annotations

@@ -19,12 +19,13 @@ with other tools:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
 import pinocchio as pin
 
+from lgp.chain_inputs import ArmKinematics
 from lgp.mechanics.beam import G_STANDARD
 from lgp.nlp.paths import arm_timeline
 from lgp.verify_motion import MotionCheck, check_plan
@@ -76,17 +77,15 @@ def _within_limits(model, q, slack: float = 1e-9) -> bool:
     return bool(np.all(q >= model.lowerPositionLimit - slack) and np.all(q <= model.upperPositionLimit + slack))
 
 
-def _pinocchio_values(arm, q, T_world_task) -> dict:
+def _pinocchio_kinematics(arm, q, T_world_task) -> ArmKinematics:
     """Gravity torques, LOCAL tool-frame Jacobian and tool pose in the task frame of ``arm`` at
-    ``q``, from Pinocchio, keyed as the chains read them."""
+    ``q``, from Pinocchio."""
     model, data = arm.model, arm.model.createData()
     q = np.asarray(q, dtype=float)
     fid = model.getFrameId(arm.tcp_frame)
-    out = {f"g:{arm.name}": pin.computeGeneralizedGravity(model, data, q),
-           f"J:{arm.name}": pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)}
-    if T_world_task is not None:
-        out[f"T_task_tcp:{arm.name}"] = np.linalg.inv(T_world_task) @ _tcp_pinocchio(arm, q)
-    return out
+    return ArmKinematics(pin.computeGeneralizedGravity(model, data, q),
+                         pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL),
+                         np.linalg.inv(T_world_task) @ _tcp_pinocchio(arm, q))
 
 
 def payload_torques(arm, q, T_tcp_obj: np.ndarray, mass_kg: float, com_obj_m: np.ndarray) -> np.ndarray:
@@ -133,13 +132,12 @@ def _payload_failures(problem, arms: dict, carried: list, configurations: dict, 
     return failures
 
 
-def verify(problem, nlp, solution, step_values: dict, paths=(), clearance_m: float = 0.005,
+def verify(problem, nlp, solution, step_inputs: dict, paths=(), clearance_m: float = 0.005,
            max_step_m: float = 0.005) -> Verification:
-    """Check ``solution`` of ``nlp`` (see the module docstring). ``step_values[step]`` are the
-    numeric values the step's chains read at the solution; the arms' gravity torques, tool-frame
-    Jacobians and tool poses in them are replaced by Pinocchio's before the chains' numpy margins
-    are evaluated. ``paths`` are the moves' ``PathSegment``s, whose waypoints get the
-    joint-limit and mesh-clearance checks too."""
+    """Check ``solution`` of ``nlp`` (see the module docstring). ``step_inputs[step]`` are the
+    numeric ``ChainInputs`` the step's chains read at the solution; the arms' kinematics in them
+    are replaced by Pinocchio's before the chains' numpy margins are evaluated. ``paths`` are the
+    moves' ``PathSegment``s, whose waypoints get the joint-limit and mesh-clearance checks too."""
     arms = {arm.name: arm for arm in problem.arms}
     failures, checks = [], {"gripper poses": 0, "object placements": 0, "object targets": 0, "joint limits": 0,
                             "chain margins": 0, "path waypoints (joint limits)": 0}
@@ -199,15 +197,13 @@ def verify(problem, nlp, solution, step_values: dict, paths=(), clearance_m: flo
         if not _within_limits(model, q):
             failures.append(f"step {step} {arm_name}: configuration outside the joint limits")
 
-    for step, nlp_values in step_values.items():
+    for step, nlp_inputs in step_inputs.items():
         act, state = nlp.skeleton.actions[step], nlp.skeleton.states[step]
-        values = dict(nlp_values)
-        T_task = nlp.task_frames.get(step)
-        T_world_task = numeric(T_task) if T_task is not None else None
-        for arm_name, arm in arms.items():
-            values.update(_pinocchio_values(arm, at_step[step][arm_name], T_world_task))
+        T_world_task = numeric(nlp.task_frames[step])
+        inputs = replace(nlp_inputs, arms={name: _pinocchio_kinematics(arm, at_step[step][name], T_world_task)
+                                           for name, arm in arms.items()})
         for chain in problem.semantics(act, state).chains:
-            for label, margin in chain.margins(values).items():
+            for label, margin in chain.margins(inputs).items():
                 checks["chain margins"] += 1
                 if float(np.min(margin)) < -MARGIN_TOL:
                     failures.append(f"step {step} {label}: margin {float(np.min(margin)):.3g} < 0 (Pinocchio)")

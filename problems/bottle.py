@@ -17,6 +17,7 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from lgp import spatial
+from lgp.chain_inputs import ChainInputs
 from lgp.chains import Chain, ChainJoint, Load, constant_pose, gravity_wrench
 from lgp.errors import ProblemError, check_bool, check_choice, check_int_choice, check_name, check_number, check_xy
 from lgp.logic import GroundAction, State
@@ -132,16 +133,20 @@ def _check_arguments(arms, mat, bottle_on, name, bottle_xy_m, overrides) -> None
 
 
 # ----------------------------------------------------------------------------- chains
-def _task_wrench(values):
+EXTRA_FORCE = "f_extra"
+"""The twist's continuous choice: the extra downward force beyond f_z [N]."""
+
+
+def _task_wrench(inputs):
     """What the pusher exerts on the lid, in the lid frame: (0, 0, -(f_z + f_extra), 0, 0, t_z)."""
-    down = values["f_z"] + values["f_extra"]
+    down = inputs.param("f_z") + inputs.param(EXTRA_FORCE)
     zero = 0.0 * down
     if spatial.is_symbolic(down):
         import casadi as ca
 
-        return ca.vertcat(zero, zero, -down, zero, zero, values["t_z"] + zero)
+        return ca.vertcat(zero, zero, -down, zero, zero, inputs.param("t_z") + zero)
     down = np.asarray(down, dtype=float)
-    t_z = np.broadcast_to(np.asarray(values["t_z"], dtype=float), down.shape)
+    t_z = np.broadcast_to(np.asarray(inputs.param("t_z"), dtype=float), down.shape)
     zero = np.zeros_like(down)
     return np.stack([zero, zero, -down, zero, zero, t_z], axis=-1)
 
@@ -152,23 +157,23 @@ past the TCP) then stay 5.5 mm above the neck's top face."""
 
 
 def _tcp_in_lid(kind: str, p: BottleParams, arm: str = ""):
-    """values -> T_lid_tcp for each twist kind (grasp_yaw rotates about the lid axis)."""
+    """inputs -> T_lid_tcp for each twist kind (grasp_yaw rotates about the lid axis)."""
     if kind == "grasp_twist":
-        return lambda v: common.top_grasp(-CAP_GRASP_DEPTH_M, v["grasp_yaw"])
+        return lambda v: common.top_grasp(-CAP_GRASP_DEPTH_M, v.param("grasp_yaw"))
     if kind == "finger_twist":   # closed fingertips resting on the cap's top
-        return lambda v: common.top_grasp(FINGERTIP_BEYOND_TCP_M, v["grasp_yaw"])
+        return lambda v: common.top_grasp(FINGERTIP_BEYOND_TCP_M, v.param("grasp_yaw"))
     if kind == "palm_twist":
-        return lambda v: common.top_grasp(-p.palm_offset_m, v["grasp_yaw"])
+        return lambda v: common.top_grasp(-p.palm_offset_m, v.param("grasp_yaw"))
     # tool_twist: the tool hangs below the TCP, its tip on the lid, grasped at its top end; its
     # grasp angle was chosen at the pick, so the chains read the arm's actual tool frame
-    return _actual_tcp_or(f"T_task_tcp:{arm}", common.top_grasp(p.tool_length_m - 0.02, 0.0))
+    return _actual_tcp(arm, common.top_grasp(p.tool_length_m - 0.02, 0.0))
 
 
-def _actual_tcp_or(key: str, default):
-    """values -> the arm's actual T_task_tcp when the NLP supplies it (``values[key]``), else
-    ``default`` (force pre-check: the grasped bodies are symmetric about the lid axis, so the
-    margins do not depend on the grasp angle)."""
-    return lambda values: values[key] if key in values else default
+def _actual_tcp(arm: str, nominal):
+    """inputs -> the arm's actual T_task_tcp; ``nominal`` in the kinematics-free pre-check only
+    (the grasped bodies are symmetric about the lid axis, so its margins do not depend on the
+    grasp angle)."""
+    return lambda inputs: inputs.tcp_or_nominal(arm, nominal)
 
 
 PUSH_FRAME = spatial.pose_from_rotation_translation(spatial.rotation_x(np.pi), np.zeros(3))
@@ -221,7 +226,7 @@ def _fixture_chain(fixture: str, p: BottleParams, effort: np.ndarray, stands_on:
                                              common.side_grasp(VISE_JAW_SIZE_M[2] / 2, 0.0)))  # jaws' centre
         grasp = ("vise jaws on bottle", jaws, "vise_grip", "body_width", "vise_base_mu")
     else:
-        grasp = (f"grasp {fixture} on bottle", _actual_tcp_or(f"T_task_tcp:{fixture}", side), "grip", "neck_width",
+        grasp = (f"grasp {fixture} on bottle", _actual_tcp(fixture, side), "grip", "neck_width",
                  f"{stands_on}_mu")
     label, tcp, grip, width, support_mu = grasp
     if p.grasp_model == "two_pad":
@@ -242,24 +247,24 @@ def _grasp_and_support_joint(label: str, tcp, grip_key: str, width_key: str, sup
     T_task_obj = spatial.translation(np.array([0.0, 0.0, -(p.bottle_height_m + p.cap_height_m)]))
     T_obj_task = spatial.inverse(T_task_obj)
 
-    def grasp_in_obj(values):
-        return spatial.compose(T_obj_task, spatial.compose(tcp(values), common.GRASP_FROM_TCP))
+    def grasp_in_obj(inputs):
+        return spatial.compose(T_obj_task, spatial.compose(tcp(inputs), common.GRASP_FROM_TCP))
 
-    def params(values):
-        return (values["finger_mu"], values["pad_radius"], values[grip_key], values[width_key],
-                values[support_mu_key], values["base_radius"])
+    def params(inputs):
+        return tuple(inputs.param(k) for k in ("finger_mu", "pad_radius", grip_key, width_key, support_mu_key,
+                                               "base_radius"))
 
-    def margin(values, wrench):
-        return load_sharing.grasp_support_margin(wrench, grasp_in_obj(values), np.eye(4), *params(values))
+    def margin(inputs, wrench):
+        return load_sharing.grasp_support_margin(wrench, grasp_in_obj(inputs), np.eye(4), *params(inputs))
 
-    def rows(values, wrench, new_variable):
+    def rows(inputs, wrench, new_variable):
         import casadi as ca
 
         support = new_variable("base_wrench", 6, -ca.inf, ca.inf,
                                [0.0, 0.0, p.f_z_n + p.bottle_mass_kg * 9.81, 0.0, 0.0, 0.0])
         torsion = new_variable("pad1_torsion", 1, -ca.inf, ca.inf, 0.0)
-        split = load_sharing.grasp_support_constraints(wrench, support, torsion, grasp_in_obj(values), np.eye(4),
-                                                       *params(values))
+        split = load_sharing.grasp_support_constraints(wrench, support, torsion, grasp_in_obj(inputs), np.eye(4),
+                                                       *params(inputs))
         return [("load split", ca.vertcat(*split), 0.0, ca.inf)]
     return ChainJoint(label, constant_pose(T_task_obj), margin, symbolic=False, nlp_rows=rows)
 
@@ -275,7 +280,7 @@ def _lift_chain(arm: str, obj: str, p: BottleParams, effort: np.ndarray) -> Chai
              "tool": common.top_grasp(p.tool_length_m - 0.02, 0.0),
              "cap": common.top_grasp(-CAP_GRASP_DEPTH_M, 0.0)}[obj]
     width = {"bottle": "neck_width", "tool": "tool_width", "cap": "cap_width"}[obj]
-    joints = (common.grasp_joint(f"grasp {arm} on {obj}", _actual_tcp_or(f"T_task_tcp:{arm}", grasp),
+    joints = (common.grasp_joint(f"grasp {arm} on {obj}", _actual_tcp(arm, grasp),
                                  "finger_mu", "pad_radius", "grip", width, p.grasp_model),
               common.robot_joint(arm, common.CARRY_EFFORT_SHARE * effort))
     return Chain(f"lift {obj}", lambda v: -gravity_wrench(LIFTED_MASS[obj])(v), joints,
@@ -283,7 +288,7 @@ def _lift_chain(arm: str, obj: str, p: BottleParams, effort: np.ndarray) -> Chai
 
 
 def physical_values(p: BottleParams) -> dict[str, float]:
-    """Nominal values the chains read, keyed as the chains expect."""
+    """Nominal physical parameters the chains read [SI], by the names they read them."""
     return {
         "f_z": p.f_z_n, "t_z": p.t_z_nm, "bottle_mass": p.bottle_mass_kg, "tool_mass": p.tool_mass_kg,
         "cap_mass": p.cap_mass_kg,
@@ -294,7 +299,6 @@ def physical_values(p: BottleParams) -> dict[str, float]:
         "base_radius": p.bottle_radius_m, "grip": p.grip_force_n, "vise_grip": p.vise_grip_force_n,
         "cap_width": 2 * p.cap_radius_m, "neck_width": 2 * p.neck_radius_m, "body_width": 2 * p.bottle_radius_m,
         "tool_width": 2 * p.tool_shaft_radius_m,
-        "R_task_world": np.eye(3),
     }
 
 
@@ -511,7 +515,7 @@ class _Semantics:
             chains = (replace(_twist_chain(act.name, arm, p, self.effort[arm]), driven_by=arm),
                       replace(_fixture_chain(fixture, p, self.effort.get(fixture), _stands_on(state)), driven_by=arm,
                               drive_sign=-1.0))
-            params = (ContinuousParam("f_extra", 0.0, p.f_extra_max_n, 0.5 * p.f_extra_max_n, "N"),)
+            params = (ContinuousParam(EXTRA_FORCE, 0.0, p.f_extra_max_n, 0.5 * p.f_extra_max_n, "N"),)
             if act.name != "tool_twist":   # the tool's grasp angle was chosen when it was picked
                 params += (ContinuousParam("grasp_yaw", -np.pi, np.pi, 0.0, "rad", affects_force=False),)
             return ActionSemantics(params=params, chains=chains, physical=physical,
@@ -600,7 +604,7 @@ def _keyframe(act: GroundAction, p: BottleParams, scene: dict):
                     ctx.touch(arm, "bottle")
                 if act.name == "finger_twist":
                     ctx.set_opening(arm, 0.0)
-                yaw = {"grasp_yaw": ctx.param("grasp_yaw")}
+                yaw = ChainInputs({}, {"grasp_yaw": ctx.param("grasp_yaw")})
                 ctx.gripper_at("hand on cap", arm, spatial.compose(T_world_lid, tcp_in_lid(yaw)))
         return build
     return None

@@ -49,6 +49,17 @@ def side_grasp(height_m: float, yaw):
         vec3(0.0, 0.0, height_m, yaw))
 
 
+def stack_wrench(*components):
+    """A wrench (fx, fy, fz, mx, my, mz) [N, N·m] from six components: numbers, numpy batches
+    (stacked on a last axis of 6) or CasADi scalars (a 6x1 column)."""
+    if spatial.is_symbolic(*components):
+        import casadi as ca
+
+        return ca.vertcat(*components)
+    arrays = np.broadcast_arrays(*[np.asarray(c, dtype=float) for c in components])
+    return np.stack(arrays, axis=-1)
+
+
 def vec3(x, y, z, like):
     """The vector (x, y, z): CasADi if ``like`` is symbolic, else numpy."""
     if spatial.is_symbolic(like):
@@ -72,37 +83,37 @@ def check_grasp_model(field: str, model) -> None:
 
 def grasp_joint(label: str, tcp_frame, mu_key: str, radius_key: str, grip_key: str, width_key: str,
                 model: str = "two_pad") -> ChainJoint:
-    """A parallel-jaw grasp joint; ``tcp_frame(values)`` is T_task_tcp.
+    """A parallel-jaw grasp joint; ``tcp_frame(inputs)`` is T_task_tcp.
 
-    ``values[width_key]`` [m] is the grasped object's width between the pads (the pad distance d
-    of the two-pad model); ``model`` is one of ``GRASP_MODELS``.
+    ``inputs.param(width_key)`` [m] is the grasped object's width between the pads (the pad
+    distance d of the two-pad model); ``model`` is one of ``GRASP_MODELS``.
     """
     check_grasp_model("grasp model", model)
 
-    def frame(values):
-        return spatial.compose(tcp_frame(values), GRASP_FROM_TCP)
+    def frame(inputs):
+        return spatial.compose(tcp_frame(inputs), GRASP_FROM_TCP)
 
-    def margin(values, wrench):
+    def margin(inputs, wrench):
+        mu, radius, grip = inputs.param(mu_key), inputs.param(radius_key), inputs.param(grip_key)
         if model == "lumped_paper":
-            return limit_surface.grasp_margin(wrench, values[mu_key], values[radius_key], values[grip_key])
-        return two_pad.two_pad_margin(wrench, values[mu_key], values[radius_key], values[grip_key],
-                                      values[width_key])
+            return limit_surface.grasp_margin(wrench, mu, radius, grip)
+        return two_pad.two_pad_margin(wrench, mu, radius, grip, inputs.param(width_key))
 
-    def rows(values, wrench, new_variable):
+    def rows(inputs, wrench, new_variable):
         """Smooth NLP form: the torsion split between the pads is a decision variable."""
         import casadi as ca
 
         torsion = new_variable("pad1_torsion", 1, -ca.inf, ca.inf, 0.0)
-        pads = two_pad.two_pad_constraints(wrench, torsion, values[mu_key], values[radius_key], values[grip_key],
-                                           values[width_key])
+        pads = two_pad.two_pad_constraints(wrench, torsion, inputs.param(mu_key), inputs.param(radius_key),
+                                           inputs.param(grip_key), inputs.param(width_key))
         return [("pads", ca.vertcat(*pads), 0.0, ca.inf)]
     return ChainJoint(label, frame, margin, nlp_rows=rows if model == "two_pad" else None)
 
 
 def push_joint(label: str, contact_frame, mu_key: str, radius_key: str) -> ChainJoint:
-    """A unilateral push contact; ``contact_frame(values)`` is T_task_contact, z into the body."""
-    def margin(values, wrench):
-        return limit_surface.push_margin(wrench, values[mu_key], values[radius_key])
+    """A unilateral push contact; ``contact_frame(inputs)`` is T_task_contact, z into the body."""
+    def margin(inputs, wrench):
+        return limit_surface.push_margin(wrench, inputs.param(mu_key), inputs.param(radius_key))
     return ChainJoint(label, contact_frame, margin)
 
 
@@ -115,15 +126,16 @@ torque to accelerate the load near the pick pose too."""
 def robot_joint(arm: str, effort_limits_nm: np.ndarray, include_gravity: bool = True) -> ChainJoint:
     """The arm's joint torques: τ = g(q) + J_local(q)ᵀ w_tcp within the effort limits.
 
-    The joint frame is the arm's actual TCP in the task frame, ``values["T_task_tcp:<arm>"]``,
+    The joint frame is the arm's actual TCP in the task frame (``ChainInputs.arm(arm)``),
     supplied by the NLP from the configuration. The chain's wrench (what its first body
     receives) is what the arm exerts, also for a fixture arm (reaction chains carry the sign).
     """
-    def margin(values, wrench):
-        tau = torque.joint_torques(values[f"g:{arm}"], values[f"J:{arm}"], wrench,
+    def margin(inputs, wrench):
+        kinematics = inputs.arm(arm)
+        tau = torque.joint_torques(kinematics.gravity_nm, kinematics.jacobian_local, wrench,
                                    include_gravity=include_gravity)
         return torque.torque_margin(tau, effort_limits_nm)
-    return ChainJoint(f"joint torques {arm}", lambda values: values[f"T_task_tcp:{arm}"], margin,
+    return ChainJoint(f"joint torques {arm}", lambda inputs: inputs.arm(arm).T_task_tcp, margin,
                       needs_kinematics=True, contact=False)
 
 

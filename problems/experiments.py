@@ -48,10 +48,10 @@ import numpy as np
 
 from lgp import robustness
 from lgp.batch import Progress, RunSpec, format_value
-from lgp.chains import frame_angle_values
+from lgp.chain_inputs import ChainInputs, random_variables, with_sample
 from lgp.errors import LgpError, ProblemError, shown
 from lgp.planner import PlannerConfig, solve
-from lgp.robustness import ParamKind, PerturbationSizes
+from lgp.robustness import PerturbationSizes
 from problems.scenarios import (
     DEFAULT_PATH,
     Scenario,
@@ -334,25 +334,23 @@ BOTTLE_TWISTS = {"GT": "grasp_twist", "FT": "finger_twist", "PT": "palm_twist", 
 BOTTLE_FIXTURES = {"SF(T)": "table", "SF(M)": "mat", "RF": "arm1", "VF": "vise"}
 
 
-def _cost(chains, values: dict, kinds: Mapping[str, str], sizes: PerturbationSizes):
-    """Monte-Carlo estimate over the chains' kinematics-free joints (no robot joint torques)."""
-    def margin_fn(sampled):
-        out = {}
+def _cost(chains, inputs: ChainInputs, kinds: Mapping[str, str], sizes: PerturbationSizes):
+    """Monte-Carlo estimate over the chains' kinematics-free joints (no robot joint torques);
+    as in the planner, every contact's frame is uncertain too."""
+    def margin_fn(sample):
+        sampled, out = with_sample(inputs, sample), {}
         for chain in chains:
             out.update(chain.margins(sampled, with_kinematics=False))
         return out
-    resolved = {k: ParamKind[v] for k, v in kinds.items() if k in values}
-    frames = frame_angle_values(chains)   # as the planner: every contact's frame is uncertain
-    resolved.update({k: ParamKind.FRAME_ANGLE for k in frames})
-    return robustness.monte_carlo(margin_fn, {**values, **frames}, resolved, sizes)
+    return robustness.monte_carlo(margin_fn, *random_variables(inputs, chains, kinds), sizes)
 
 
-def bottle_values(params, f_extra_n: float) -> dict:
-    """Chain values of a bottle twist at extra force ``f_extra_n`` [N] (yaws 0: they do not
-    change the kinematics-free margins)."""
+def bottle_inputs(params, f_extra_n: float) -> ChainInputs:
+    """Kinematics-free chain inputs of a bottle twist at extra force ``f_extra_n`` [N] (grasp
+    angle 0: it does not change the kinematics-free margins)."""
     from problems import bottle
 
-    return {**bottle.physical_values(params), "f_extra": float(f_extra_n), "grasp_yaw": 0.0, "fixture_yaw": 0.0}
+    return ChainInputs(bottle.physical_values(params), {bottle.EXTRA_FORCE: float(f_extra_n), "grasp_yaw": 0.0})
 
 
 def bottle_sweep(forces_n: Sequence[float] = FORCES_N, sizes: PerturbationSizes | None = None,
@@ -382,7 +380,7 @@ def bottle_sweep(forces_n: Sequence[float] = FORCES_N, sizes: PerturbationSizes 
     for group, name, make_chain, params in series:
         chain = make_chain(params)
         for f in forces_n:
-            est = _cost([chain], bottle_values(params, f), bottle.PERTURBATION_KINDS, sizes)
+            est = _cost([chain], bottle_inputs(params, f), bottle.PERTURBATION_KINDS, sizes)
             rows.append({"domain": "bottle", "group": group, "series": name, "x": float(f), "x_unit": "N",
                          "cost": est.cost, "probability": est.probability, "worst": est.worst_label or ""})
     return rows
@@ -403,12 +401,12 @@ def nut_sweep(masses_kg: Sequence[float] = MASSES_KG, positions: int = WEIGHT_PO
     for m in masses_kg:
         lo, hi = nut.weight_position_bounds(p, float(m))
         pick = nut.weight_pick_chain("arm0", "weight", p, PANDA_EFFORT_NM, float(m))
-        est = _cost([pick], {**nut.physical_values(p, float(m)), "grasp_yaw": 0.0}, nut.PERTURBATION_KINDS,
+        est = _cost([pick], ChainInputs(nut.physical_values(p, float(m)), {"grasp_yaw": 0.0}), nut.PERTURBATION_KINDS,
                     sizes)
         rows.append({"domain": "nut", "group": "weight", "series": "grasp (pick weight)", "x": float(m),
                      "x_unit": "kg", "cost": est.cost, "probability": est.probability,
                      "worst": est.worst_label or ""})
-        estimates = [_cost([fixture], {**nut.physical_values(p, float(m)), "weight_position_m": float(x)},
+        estimates = [_cost([fixture], ChainInputs({**nut.physical_values(p, float(m)), "weight_position_m": float(x)}),
                            nut.PERTURBATION_KINDS, sizes)
                      for x in np.linspace(lo, hi, positions)]
         estimates.sort(key=lambda e: e.cost)

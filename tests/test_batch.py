@@ -9,10 +9,11 @@ import pytest
 
 from lgp import robustness
 from lgp.batch import RunSpec, read_table, run_batch
+from lgp.chain_inputs import ChainInputs
 from lgp.errors import ProblemError
 from lgp.robustness import ParamKind, PerturbationSizes
 from problems import bottle
-from problems.experiments import bottle_sweep, bottle_values, load_experiment, run_specs
+from problems.experiments import bottle_sweep, load_experiment, run_specs
 
 KEYS = ("name", "seed")
 COLUMNS = ("value",)
@@ -153,10 +154,12 @@ def test_sweep_gt_cost_equals_independent_monte_carlo():
     gt = next(r for r in rows if r["series"] == "GT" and r["x"] == f_nominal)
     params = bottle.BottleParams()
     chain = bottle._twist_chain("grasp_twist", "arm0", params, None)
-    values = bottle_values(params, f_nominal)
-    kinds = {k: ParamKind[v] for k, v in bottle.PERTURBATION_KINDS.items() if k in values}
-    reference = robustness.monte_carlo(lambda s: chain.margins(s, with_kinematics=False), values, kinds,
-                                       PerturbationSizes())
+    choices = {bottle.EXTRA_FORCE: f_nominal, "grasp_yaw": 0.0}
+    physical = bottle.physical_values(params)
+    kinds = {k: ParamKind[v] for k, v in bottle.PERTURBATION_KINDS.items() if k in physical}
+    reference = robustness.monte_carlo(
+        lambda s: chain.margins(ChainInputs(s, choices), with_kinematics=False), physical, kinds,
+        PerturbationSizes())
     assert 0.0 < reference.probability < 1.0  # the comparison is not trivially 0 == 0
     assert gt["cost"] == pytest.approx(reference.cost, abs=1e-12)
     assert gt["probability"] == reference.probability

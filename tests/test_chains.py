@@ -1,11 +1,14 @@
 """Forceful chains: wrench propagation with loads against hand statics, one chain object for
 numpy batches and CasADi, and the force pre-check's verdict at the closed-form threshold."""
 
+from dataclasses import replace
+
 import casadi as ca
 import numpy as np
 import pytest
 
 from lgp import spatial
+from lgp.chain_inputs import FRAME_ANGLE_PREFIX, ChainInputs, random_variables, with_sample
 from lgp.chains import Chain, ChainJoint, Load, constant_pose, gravity_wrench
 from lgp.mechanics import limit_surface
 from lgp.precheck import check_action
@@ -18,22 +21,22 @@ G = 9.81
 def _surface_chain(height_m=0.14):
     """A bottle pushed down and twisted at its lid, held by friction at its base."""
     def task(v):
-        down = v["f_z"] + v["f_extra"]
+        down = v.param("f_z") + v.param("f_extra")
         if spatial.is_symbolic(down):
-            return ca.vertcat(0, 0, -down, 0, 0, v["t_z"])
+            return ca.vertcat(0, 0, -down, 0, 0, v.param("t_z"))
         down = np.asarray(down, dtype=float)
         zero = np.zeros_like(down)
-        return np.stack([zero, zero, -down, zero, zero, np.broadcast_to(v["t_z"], down.shape)], -1)
+        return np.stack([zero, zero, -down, zero, zero, np.broadcast_to(v.param("t_z"), down.shape)], -1)
 
     base = constant_pose(spatial.translation(np.array([0.0, 0.0, -height_m])))
     com = constant_pose(spatial.translation(np.array([0.0, 0.0, -height_m / 2])))
     weight = Load("weight", com, lambda v: -gravity_wrench("mass")(v), from_joint=0)
-    joint = ChainJoint("base", base, lambda v, w: limit_surface.push_margin(w, v["mu"], v["radius"]))
+    joint = ChainJoint("base", base, lambda v, w: limit_surface.push_margin(w, v.param("mu"), v.param("radius")))
     return Chain("fixture", lambda v: -task(v), (joint,), loads=(weight,))
 
 
-VALUES = {"f_z": 10.0, "f_extra": 5.0, "t_z": 0.3, "mass": 0.3, "mu": 0.2, "radius": 0.04,
-          "R_task_world": np.eye(3)}
+PHYSICAL = {"f_z": 10.0, "t_z": 0.3, "mass": 0.3, "mu": 0.2, "radius": 0.04}
+VALUES = ChainInputs(PHYSICAL, {"f_extra": 5.0})
 
 
 def test_joint_wrench_matches_hand_statics():
@@ -49,21 +52,21 @@ def test_joint_wrench_matches_hand_statics():
 def test_numpy_batch_and_casadi_agree():
     chain = _surface_chain()
     rng = np.random.default_rng(0)
-    batch = {**VALUES, "mu": rng.uniform(0.1, 1.0, 50), "f_extra": rng.uniform(0, 40, 50)}
-    batched = chain.margins(batch)["fixture: base"]
+    mus, extras = rng.uniform(0.1, 1.0, 50), rng.uniform(0, 40, 50)
+    batched = chain.margins(ChainInputs({**PHYSICAL, "mu": mus}, {"f_extra": extras}))["fixture: base"]
     mu, fe = ca.SX.sym("mu"), ca.SX.sym("fe")
-    sym = chain.margins({**VALUES, "mu": mu, "f_extra": fe})["fixture: base"]
+    sym = chain.margins(ChainInputs({**PHYSICAL, "mu": mu}, {"f_extra": fe}))["fixture: base"]
     f = ca.Function("m", [mu, fe], [sym])
     for i in range(50):
-        assert abs(float(f(batch["mu"][i], batch["f_extra"][i])) - batched[i]) < 1e-12
+        assert abs(float(f(mus[i], extras[i])) - batched[i]) < 1e-12
 
 
 def test_precheck_flips_at_the_closed_form_extra_force():
     # the base holds while t_z < 0.6 r mu (m g + f_z + f_extra): solve for the needed f_extra
-    needed = VALUES["t_z"] / (0.6 * 0.04 * 0.2) - 0.3 * G - 10.0          # 49.6 N (DESIGN)
+    needed = PHYSICAL["t_z"] / (0.6 * 0.04 * 0.2) - 0.3 * G - 10.0          # 49.6 N (DESIGN)
     for upper, feasible in [(needed * (1 + 1e-3), True), (needed * (1 - 1e-3), False)]:
         sem = ActionSemantics(params=(ContinuousParam("f_extra", 0.0, upper, 0.0, "N"),),
-                              chains=(_surface_chain(),), physical={**VALUES})
+                              chains=(_surface_chain(),), physical=PHYSICAL)
         check = check_action(0, "twist", sem)
         assert check.feasible is feasible
         assert check.limiting_joint == "fixture: base"
@@ -76,8 +79,6 @@ def test_frame_angle_turns_the_joint_frame_as_a_rotated_frame_would():
     (contact=False) are not turned, and an unperturbed value leaves the wrench unchanged."""
     from scipy.spatial.transform import Rotation
 
-    from lgp.chains import frame_angle_key, frame_angle_values
-
     T = spatial.pose_from_rotation_translation(spatial.rotation_x(0.3), np.array([0.01, -0.02, 0.05]))
     angles = np.array([0.04, -0.07, 0.02])
     wrench = lambda v: np.array([1.0, -2.0, 30.0, 0.1, 0.2, -0.3])  # noqa: E731
@@ -87,12 +88,13 @@ def test_frame_angle_turns_the_joint_frame_as_a_rotated_frame_would():
     turned = spatial.compose(T, spatial.pose_from_rotation_translation(Rotation.from_rotvec(angles).as_matrix(),
                                                                        np.zeros(3)))
     reference = Chain("c", wrench, (ChainJoint("pad", constant_pose(turned), lambda v, w: w),))
-    values = {frame_angle_key("pad"): angles, frame_angle_key("arm"): angles}
-    out = chain.joint_wrenches(values)
-    np.testing.assert_allclose(out["pad"], reference.joint_wrenches({})["pad"], atol=1e-12)
-    np.testing.assert_allclose(out["arm"], chain.joint_wrenches({})["arm"], atol=1e-12)
-    assert not np.allclose(out["pad"], chain.joint_wrenches({})["pad"])   # the perturbation acts
-    assert set(frame_angle_values([chain])) == {frame_angle_key("pad")}
-    batch = chain.joint_wrenches({frame_angle_key("pad"): np.stack([angles, np.zeros(3)])})["pad"]
+    nominal = ChainInputs({})
+    out = chain.joint_wrenches(replace(nominal, frame_angles={"pad": angles, "arm": angles}))
+    np.testing.assert_allclose(out["pad"], reference.joint_wrenches(nominal)["pad"], atol=1e-12)
+    np.testing.assert_allclose(out["arm"], chain.joint_wrenches(nominal)["arm"], atol=1e-12)
+    assert not np.allclose(out["pad"], chain.joint_wrenches(nominal)["pad"])   # the perturbation acts
+    assert set(random_variables(nominal, [chain], {})[0]) == {FRAME_ANGLE_PREFIX + "pad"}
+    sample = {FRAME_ANGLE_PREFIX + "pad": np.stack([angles, np.zeros(3)])}
+    batch = chain.joint_wrenches(with_sample(nominal, sample))["pad"]
     np.testing.assert_allclose(batch[0], out["pad"], atol=1e-12)
-    np.testing.assert_allclose(batch[1], chain.joint_wrenches({})["pad"], atol=1e-12)
+    np.testing.assert_allclose(batch[1], chain.joint_wrenches(nominal)["pad"], atol=1e-12)

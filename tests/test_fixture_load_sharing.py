@@ -4,15 +4,16 @@ RF and VF costs do not rise with the push), checked against the lumped grasp tha
 import numpy as np
 import pytest
 
+from lgp.chain_inputs import ChainInputs
 from problems import bottle
 
 
 def _fixture_margin(problem, action_label: str, f_extra_n: float) -> float:
     act = next(a for a in problem.actions if a.label == action_label)
     sem = problem.semantics(act, problem.initial)
-    values = {**sem.physical, "f_extra": f_extra_n, "grasp_yaw": 0.0}
+    inputs = ChainInputs(sem.physical, {bottle.EXTRA_FORCE: f_extra_n, "grasp_yaw": 0.0})
     fixture = next(c for c in sem.chains if c.name.startswith("fixture"))
-    return float(min(np.min(m) for m in fixture.margins(values, with_kinematics=False).values()))
+    return float(min(np.min(m) for m in fixture.margins(inputs, with_kinematics=False).values()))
 
 
 @pytest.mark.parametrize("kw, label", [(dict(arms=2), "grasp_twist(arm0, bottle, arm1)"),

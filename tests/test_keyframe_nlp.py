@@ -1,11 +1,14 @@
 """One skeleton's keyframe NLP: inspectable without IPOPT, a feasible one solves (checked with
 Pinocchio), an unreachable one reports labelled violations."""
 
+from dataclasses import replace
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from lgp import spatial
+from lgp.chain_inputs import ArmKinematics
 from lgp.logic import enumerate_skeletons
 from lgp.nlp import keyframes
 from lgp.planner import PlannerConfig, solve
@@ -112,12 +115,12 @@ def test_verification_recomputes_margins_with_pinocchio(high_mu):
     choices = {1: {"f_extra": 20.0}}
     nlp = keyframes.build(problem, sk, functions, choices)
     sol = keyframes.solve(nlp, starts=2)
-    steps, *_, step_values = _score(problem, sk, nlp, sol, choices, PlannerConfig())
+    steps, *_, step_inputs = _score(problem, sk, nlp, sol, choices, PlannerConfig())
     # the NLP's own Jacobian and gravity torques are ignored: replacing them by nonsense changes nothing
-    corrupted = {s: {**v, "J:arm0": 1e3 * np.ones((6, 7)), "g:arm0": 1e3 * np.ones(7)}
-                 for s, v in step_values.items()}
+    nonsense = ArmKinematics(1e3 * np.ones(7), 1e3 * np.ones((6, 7)), np.eye(4))
+    corrupted = {s: replace(v, arms={**v.arms, "arm0": nonsense}) for s, v in step_inputs.items()}
     assert verify(problem, nlp, sol, corrupted).passed
     # while a twist no grasp or base can hold is caught by the margins
-    too_hard = {s: {**v, "t_z": 50.0} for s, v in step_values.items()}
+    too_hard = {s: v.with_physical({"t_z": 50.0}) for s, v in step_inputs.items()}
     failures = verify(problem, nlp, sol, too_hard).failures
     assert any("(Pinocchio)" in f and "bottle base on table" in f for f in failures)

@@ -7,6 +7,7 @@ import functools
 import numpy as np
 import pytest
 
+from lgp.chain_inputs import ChainInputs
 from lgp.precheck import check_action
 from problems import nut
 
@@ -33,7 +34,7 @@ def test_finger_twist_limited_by_the_grasp_couple_and_the_wrist_at_15_nm():
     assert "grasp arm1 on nut" in check.limiting_joint
     couple_nm = p.finger_mu * p.grip_force_n * 2 * p.nut_radius_m
     assert check.margin == pytest.approx(1 - (15.0 / couple_nm) ** 2)
-    margins = sem.chains[0].margins(dict(sem.physical, grasp_yaw=0.0), with_kinematics=False)
+    margins = sem.chains[0].margins(ChainInputs(sem.physical, {"grasp_yaw": 0.0}), with_kinematics=False)
     assert margins["twist arm1: wrist joint arm1"] == pytest.approx(1 - 15.0 / 12.0)
 
 
@@ -43,7 +44,7 @@ def test_finger_twist_with_robot_fixture_at_half_a_newton_metre():
     assert check.feasible
     margins = {}
     for chain in sem.chains:
-        margins.update(chain.margins(dict(sem.physical, grasp_yaw=0.3), with_kinematics=False))
+        margins.update(chain.margins(ChainInputs(sem.physical, {"grasp_yaw": 0.3}), with_kinematics=False))
     mu_n = p.finger_mu * p.grip_force_n
     assert margins["twist arm1: wrist joint arm1"] == pytest.approx(1 - 0.5 / 12.0)
     assert margins["twist arm1: grasp arm1 on nut"] == pytest.approx(1 - (0.5 / (mu_n * 2 * p.nut_radius_m)) ** 2)
@@ -57,7 +58,7 @@ def test_spanner_moves_the_load_off_the_wrist_at_15_nm():
     check, sem = _check(_problem(2, 15.0), "spanner_twist(arm0, nut, arm1)")
     margins = {}
     for chain in sem.chains:
-        margins.update(chain.margins(dict(sem.physical), with_kinematics=False))
+        margins.update(chain.margins(ChainInputs(sem.physical), with_kinematics=False))
     p = nut.NutParams()
     assert margins["twist arm0: wrist joint arm0"] == pytest.approx(1.0)
     # the push F = t_z / L at the handle: the beam grasp at x_f toward the handle resists the
@@ -73,7 +74,7 @@ def test_spanner_moves_the_load_off_the_wrist_at_15_nm():
     # only carries the spanner's own weight and its moment: the grasp holds
     assert margins["twist arm0: grasp arm0 on spanner"] > 0.0
     wrench = next(c for c in sem.chains if c.name == "twist arm0").joint_wrenches(
-        dict(sem.physical), with_kinematics=False)["grasp arm0 on spanner"]
+        ChainInputs(sem.physical), with_kinematics=False)["grasp arm0 on spanner"]
     assert abs(wrench[2]) == pytest.approx(15.0 / p.spanner_length_m)
     assert np.hypot(wrench[0], wrench[1]) <= p.spanner_mass_kg * G + 1e-9
 
@@ -107,7 +108,7 @@ def test_weight_fixture_threshold_against_design_estimate():
         check, sem = _check(problem, f"finger_twist_nut(arm0, nut, {nut.weight_name(k)})")
         for x in (lo, 0.5 * (lo + hi), hi):
             fixture = sem.chains[1]
-            value = fixture.margins(dict(sem.physical, weight_position_m=x), with_kinematics=False)
+            value = fixture.margins(ChainInputs({**sem.physical, "weight_position_m": x}), with_kinematics=False)
             assert value[f"fixture {nut.weight_name(k)}: beam on table (friction cone)"] == pytest.approx(
                 1 - 3.0 / moment_capacity(p, m, x), abs=1e-6)
         assert check.best_params["weight_position_m"] == pytest.approx(hi)   # closest to the bolt
@@ -152,12 +153,12 @@ def test_perturbation_kinds_are_param_kinds_and_present():
 def test_friction_cone_accepts_batched_parameters():
     """Monte-Carlo batches perturb μ, masses and the weight position per sample."""
     _, sem = _check(_problem(1, 3.0), "finger_twist_nut(arm0, nut, weight2)")
-    values = dict(sem.physical)
     n = 7
-    values.update(beam_mu=np.linspace(0.3, 0.7, n), weight_mass=np.full(n, 2.0),
-                  weight_position_m=np.full(n, -0.1), t_z=np.full(n, 3.0))
-    m = sem.chains[1].margins(values, with_kinematics=False)["fixture weight2: beam on table (friction cone)"]
-    capacity = moment_capacity(nut.NutParams(), 2.0, -0.1, values["beam_mu"])
+    mu = np.linspace(0.3, 0.7, n)
+    inputs = ChainInputs({**sem.physical, "beam_mu": mu, "weight_mass": np.full(n, 2.0),
+                          "weight_position_m": np.full(n, -0.1), "t_z": np.full(n, 3.0)}, {"grasp_yaw": 0.0})
+    m = sem.chains[1].margins(inputs, with_kinematics=False)["fixture weight2: beam on table (friction cone)"]
+    capacity = moment_capacity(nut.NutParams(), 2.0, -0.1, mu)
     np.testing.assert_allclose(m, 1 - 3.0 / capacity, atol=1e-6)
 
 

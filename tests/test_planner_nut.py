@@ -11,6 +11,7 @@ import pytest
 from known_faults import KNOWN_COLLIDING, KNOWN_UNSOLVED
 
 from lgp import spatial
+from lgp.chain_inputs import ChainInputs
 from lgp.logic import enumerate_skeletons
 from lgp.planner import PlannerConfig, solve
 from lgp.precheck import check_skeleton
@@ -83,7 +84,7 @@ def test_finger_twist_keyframe_has_the_tcp_on_the_nut(name):
     assert T[:3, 2] @ T_nut[:3, 2] == pytest.approx(-1.0, abs=1e-5)   # pointing down onto the nut
     # the chain's grasp frame at the chosen yaw is the actual TCP
     T_expected = spatial.compose(T_nut, nut.tcp_in_nut("finger_twist_nut", problem.semantics.params)(
-        {"grasp_yaw": step.params["grasp_yaw"]}))
+        ChainInputs({}, {"grasp_yaw": step.params["grasp_yaw"]})))
     np.testing.assert_allclose(T[:3, [2, 3]], T_expected[:3, [2, 3]], atol=1e-5)
     # the hex nut is symmetric: the closing axis may point either way along the chain's
     assert abs(T[:3, 1] @ T_expected[:3, 1]) == pytest.approx(1.0, abs=1e-5)

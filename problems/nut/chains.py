@@ -22,29 +22,18 @@ from problems.nut.frames import (
 from problems.nut.params import G, NutParams, weight_height_m, weight_position_bounds
 
 
-# ----------------------------------------------------------------------------- wrench helpers
-def _stack(*components):
-    """A wrench from six components (numbers, numpy batches or CasADi scalars)."""
-    if spatial.is_symbolic(*components):
-        import casadi as ca
-
-        return ca.vertcat(*components)
-    arrays = np.broadcast_arrays(*[np.asarray(c, dtype=float) for c in components])
-    return np.stack(arrays, axis=-1)
-
-
 def _nut_wrench(kind: str):
-    """values -> the wrench the twisting hand (or spanner) delivers to the nut, in the nut frame.
+    """inputs -> the wrench the twisting hand (or spanner) delivers to the nut, in the nut frame.
 
     FN: the pure moment ``(0, 0, 0, 0, 0, t_z)``. SP: the hand's push ``F = t_z / L`` along +y
     at the handle (x = L), i.e. ``(0, F, 0, 0, 0, t_z)`` about the nut centre: the nut receives
     the twist and, through the bolt, the lateral force.
     """
-    def wrench(values):
-        t_z = values["t_z"]
+    def wrench(inputs):
+        t_z = inputs.param("t_z")
         zero = 0.0 * t_z
-        push = t_z / values["spanner_length"] if kind == "spanner_twist" else zero
-        return _stack(zero, push, zero, zero, zero, t_z)
+        push = t_z / inputs.param("spanner_length") if kind == "spanner_twist" else zero
+        return common.stack_wrench(zero, push, zero, zero, zero, t_z)
     return wrench
 
 
@@ -59,8 +48,8 @@ def wrist_joint(arm: str, tcp_frame, limit_key: str = "wrist_limit") -> ChainJoi
     hand is symmetric about that axis). Margin ``1 - |m_z| / τ7`` in numpy (batch shape, like
     the contact margins); in CasADi the two smooth rows ``[1 - m_z/τ7, 1 + m_z/τ7]`` whose
     minimum it is, so the NLP sees no kink."""
-    def margin(values, wrench):
-        lim = values[limit_key]
+    def margin(inputs, wrench):
+        lim = inputs.param(limit_key)
         if spatial.is_symbolic(wrench):
             import casadi as ca
 
@@ -86,14 +75,19 @@ def _beam_patch_joint(p: NutParams) -> ChainJoint:
     """
     corners = beam_model.beam_corners_xy(p.beam_length_m, p.beam_width_m, p.beam_length_m / 2)
 
-    def margin(values, wrench):
+    def corner_forces(inputs, weight_position_m):
+        """The corners' normal forces [N] with the block's centre ``weight_position_m`` [m] from the
+        beam's middle."""
+        L = inputs.param("beam_length")
+        return beam_model.corner_normal_forces(L, inputs.param("beam_mass"), inputs.param("weight_mass"),
+                                               L / 2 + weight_position_m, inputs.param("weight_footprint"), G,
+                                               allow_overhang=True)
+
+    def margin(inputs, wrench):
         if spatial.is_symbolic(wrench):
             raise ProblemError("beam-on-table friction cone is an LP check (numpy only)")
-        L = values["beam_length"]
-        center = L / 2 + np.asarray(values["weight_position_m"], dtype=float)
-        forces = beam_model.corner_normal_forces(L, values["beam_mass"], values["weight_mass"], center,
-                                                 values["weight_footprint"], G, allow_overhang=True)
-        scaled = np.asarray(values["beam_mu"], dtype=float)[..., None] * forces
+        forces = corner_forces(inputs, np.asarray(inputs.param("weight_position_m"), dtype=float))
+        scaled = np.asarray(inputs.param("beam_mu"), dtype=float)[..., None] * forces
         wrench = np.asarray(wrench, dtype=float)
         batch = np.broadcast_shapes(wrench.shape[:-1], scaled.shape[:-1])
         if batch == ():
@@ -101,15 +95,13 @@ def _beam_patch_joint(p: NutParams) -> ChainJoint:
         w = np.broadcast_to(wrench, batch + (6,)).reshape(-1, 6)
         n = np.broadcast_to(scaled, batch + (4,)).reshape(-1, 4)
         return friction_cone.contains(w, corners, 1.0, n, method="support").reshape(batch)
-    def rows(values, wrench, new_variable):
+
+    def rows(inputs, wrench, new_variable):
         """NLP form: corner friction forces as convex weights of each corner's generators."""
-        L = values["beam_length"]
-        forces = beam_model.corner_normal_forces(L, values["beam_mass"], values["weight_mass"],
-                                                 L / 2 + values["weight_position_m"], values["weight_footprint"], G,
-                                                 allow_overhang=True)
+        forces = corner_forces(inputs, inputs.param("weight_position_m"))
         weights = new_variable("corner_weights", friction_cone.GENERATORS_PER_CORNER * len(corners), 0.0, 1.0,
                                1.0 / friction_cone.GENERATORS_PER_CORNER)
-        equalities, _ = friction_cone.multiplier_constraints(wrench, corners, values["beam_mu"], forces, weights)
+        equalities, _ = friction_cone.multiplier_constraints(wrench, corners, inputs.param("beam_mu"), forces, weights)
         import casadi as ca
 
         return [("friction balance", ca.vertcat(*equalities), 0.0, 0.0)]   # weights >= 0 by their bounds
@@ -144,8 +136,8 @@ def fixture_chain(kind: str, fixture: str, p: NutParams, effort: np.ndarray | No
     reaction = lambda v: -base(v)  # noqa: E731
     if fixture.startswith("weight"):
         return Chain(f"fixture {fixture}", reaction, (_beam_patch_joint(p),))
-    nominal, key = fixture_tcp_in_nut(p), f"T_task_tcp:{fixture}"
-    tcp = lambda v: v[key] if key in v else nominal  # noqa: E731  (the pre-check has no kinematics)
+    nominal = fixture_tcp_in_nut(p)
+    tcp = lambda v: v.tcp_or_nominal(fixture, nominal)  # noqa: E731  (the pre-check has no kinematics)
     joints = (common.grasp_joint(f"grasp {fixture} on beam", tcp, "finger_mu", "pad_radius", "grip", "beam_width",
                                  p.grasp_model),
               wrist_joint(fixture, tcp), _robot_joint(fixture, effort))
@@ -168,7 +160,7 @@ def weight_pick_chain(arm: str, weight: str, p: NutParams, effort: np.ndarray, m
 
 
 def physical_values(p: NutParams, weight_mass_kg: float = 0.0) -> dict[str, object]:
-    """Nominal values the chains read, keyed as the chains expect."""
+    """Nominal physical parameters the chains read [SI], by the names they read them."""
     lo, hi = weight_position_bounds(p, weight_mass_kg)
     return {
         "t_z": p.nut_torque_nm, "spanner_length": p.spanner_length_m, "spanner_mass": p.spanner_mass_kg,
@@ -178,7 +170,6 @@ def physical_values(p: NutParams, weight_mass_kg: float = 0.0) -> dict[str, obje
         "weight_footprint": p.weight_footprint_m, "weight_position_m": 0.5 * (lo + hi),
         "nut_width": 2 * p.nut_radius_m, "spanner_width": p.spanner_width_m, "beam_width": p.beam_width_m,
         "weight_width": p.weight_footprint_m,
-        "R_task_world": np.eye(3),
     }
 
 

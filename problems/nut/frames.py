@@ -20,14 +20,14 @@ def T_beam_nut(p: NutParams) -> np.ndarray:
 
 
 def tcp_in_nut(kind: str, p: NutParams):
-    """values -> T_nut_tcp of the twisting hand.
+    """inputs -> T_nut_tcp of the twisting hand.
 
     FN: top-down on the nut's centre, rotated by ``grasp_yaw`` about the nut axis. SP: top-down
     on the spanner handle at x = L, closing axis across the handle (nut y), so the push F lies
     along the closing axis and is resisted by the handle's geometry.
     """
     if kind == "finger_twist_nut":
-        return lambda v: common.top_grasp(GRASP_RAISE_M, v["grasp_yaw"])
+        return lambda v: common.top_grasp(GRASP_RAISE_M, v.param("grasp_yaw"))
     handle = spatial.translation(np.array([p.spanner_length_m, 0.0, 0.0]))
     T = spatial.compose(handle, common.top_grasp(GRASP_RAISE_M, 0.0))
     return constant_pose(T)

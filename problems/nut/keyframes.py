@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from lgp import spatial
+from lgp.chain_inputs import ChainInputs
 from lgp.logic import GroundAction
 from problems import common
 from problems.nut.frames import T_spanner_head, fixture_tcp_in_nut, tcp_in_nut, weight_grasp_offset_m
@@ -100,7 +101,8 @@ def _keyframe(act: GroundAction, p: NutParams, scene: dict):
         def build(ctx):
             ctx.set_task_frame(T_world_nut)
             if act.name == "finger_twist_nut":
-                target = spatial.compose(T_world_nut, tcp_in_nut(act.name, p)({"grasp_yaw": ctx.param("grasp_yaw")}))
+                yaw = ChainInputs({}, {"grasp_yaw": ctx.param("grasp_yaw")})
+                target = spatial.compose(T_world_nut, tcp_in_nut(act.name, p)(yaw))
                 ctx.gripper_at("fingers on nut", arm, target, either_closing_sign=True)
                 ctx.grasp(arm, "nut", p.nut_radius_m)
                 ctx.touch(arm, "beam")   # fingertips 5 mm above the beam: closer than the spheres resolve

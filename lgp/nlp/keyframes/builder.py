@@ -8,7 +8,8 @@ import casadi as ca
 import numpy as np
 
 from lgp import robustness, spatial
-from lgp.errors import ModelError
+from lgp.chain_inputs import ArmKinematics, chain_inputs
+from lgp.errors import ModelError, ProblemError
 from lgp.logic import Skeleton
 from lgp.nlp import collision
 from lgp.nlp.keyframes.context import StepContext
@@ -201,20 +202,17 @@ def _add_arm_keyframe(nlp: KeyframeNlp, ctx: StepContext, arm: str, before, move
 
 
 def _add_chain_constraints(nlp: KeyframeNlp, ctx: StepContext, sem, params: dict, sigmas: dict) -> None:
-    values = {k: (ca.DM(v) if isinstance(v, np.ndarray) else v) for k, v in sem.physical.items()}
-    values.update(params)
     T_world_task = nlp.task_frames.get(ctx.step)
-    if T_world_task is not None:
-        values["R_task_world"] = T_world_task[:3, :3].T
-    for name, f in nlp.functions.items():
-        q = nlp.current_q[name]
-        values[f"g:{name}"] = f.gravity(q)
-        values[f"J:{name}"] = f.jacobian_local(q)
-        if T_world_task is not None:
-            values[f"T_task_tcp:{name}"] = spatial.compose(spatial.inverse(T_world_task), f.tcp(q))
-    nlp.chain_values[ctx.step] = values
+    if T_world_task is None:
+        raise ProblemError(f"step {ctx.step} {ctx.action} is forceful but its keyframe builder set no task frame")
+    arms = {name: ArmKinematics(f.gravity(nlp.current_q[name]), f.jacobian_local(nlp.current_q[name]),
+                                spatial.compose(spatial.inverse(T_world_task), f.tcp(nlp.current_q[name])))
+            for name, f in nlp.functions.items()}
+    inputs = chain_inputs(sem, params, arms, T_world_task).mapped(
+        lambda v: ca.DM(v) if isinstance(v, np.ndarray) else v)
+    nlp.chain_inputs[ctx.step] = inputs
     for chain in sem.chains:
-        wrenches = chain.joint_wrenches(values)
+        wrenches = chain.joint_wrenches(inputs)
         for joint in chain.joints:
             if joint.label not in wrenches:
                 continue
@@ -224,11 +222,11 @@ def _add_chain_constraints(nlp: KeyframeNlp, ctx: StepContext, sem, params: dict
 
                 def new_variable(name, size, lower, upper, initial, slug=slug):
                     return nlp.variable(f"{AUX_PREFIX}{slug}_{name}_s{ctx.step}", size, lower, upper, initial)
-                for name, expr, lower, upper in joint.nlp_rows(values, wrenches[joint.label], new_variable):
+                for name, expr, lower, upper in joint.nlp_rows(inputs, wrenches[joint.label], new_variable):
                     nlp.add(ctx.step, ctx.action, f"{tag}: {name}", ca.vec(ca.SX(expr)), lower, upper)
             if not joint.symbolic:
                 continue
-            margin = joint.margin(values, wrenches[joint.label])
+            margin = joint.margin(inputs, wrenches[joint.label])
             if joint.nlp_rows is None:
                 # joint-torque rows are lazy: their Hessians (through g(q) and J(q)) are costly and
                 # they rarely bind; the final check covers every row

@@ -106,7 +106,7 @@ class KeyframeNlp:
     attached: dict = field(default_factory=dict)
     keyframes: list = field(default_factory=list)   # (step, arm, variable name)
     task_frames: dict = field(default_factory=dict)  # step -> T_world_task
-    chain_values: dict = field(default_factory=dict)  # step -> symbolic values the chains read
+    chain_inputs: dict = field(default_factory=dict)  # step -> the ChainInputs (CasADi) its chains read
     gripper_targets: list = field(default_factory=list)  # (step, arm, name, T_world_target, either sign)
     object_events: list = field(default_factory=list)    # (step, "attach"|"detach", obj, arm, T_world_obj)
     object_targets: list = field(default_factory=list)   # (step, obj, name, T_obj_point, T_target, upright)
