@@ -142,13 +142,23 @@ def random_variables(inputs: ChainInputs, chains, kinds: Mapping[str, str]) -> t
 
 
 def with_sample(inputs: ChainInputs, sample: Mapping[str, object]) -> ChainInputs:
-    """``inputs`` with a sample of :func:`random_variables` (arrays with a leading axis of n
-    samples) in place, and every other value repeated n times along a new leading axis, so each
-    margin has the batch axis even if it depends on nothing perturbed (numpy inputs only)."""
-    if not sample:
-        return inputs
-    n = len(next(iter(sample.values())))
-    batched = inputs.mapped(lambda v: np.broadcast_to(np.asarray(v, dtype=float), (n,) + np.shape(v)))
+    """``inputs`` with a sample of :func:`random_variables` in place. A batch of n samples (each
+    value with a leading axis of n) also repeats every other value n times along a new leading
+    axis, so each margin has the batch axis even if it depends on nothing perturbed (numpy
+    inputs only); a single sample (the values' own shapes) replaces them as they are."""
+    n = _batch_size(inputs, sample)
+    batched = inputs if n is None else inputs.mapped(
+        lambda v: np.broadcast_to(np.asarray(v, dtype=float), (n,) + np.shape(v)))
     frames = {k[len(FRAME_ANGLE_PREFIX):]: v for k, v in sample.items() if k.startswith(FRAME_ANGLE_PREFIX)}
     physical = {k: v for k, v in sample.items() if not k.startswith(FRAME_ANGLE_PREFIX)}
     return replace(batched, physical={**batched.physical, **physical}, frame_angles=frames)
+
+
+def _batch_size(inputs: ChainInputs, sample: Mapping[str, object]) -> int | None:
+    """n if ``sample`` holds n samples of :func:`random_variables` (one more axis than the
+    nominal values), None for a single sample."""
+    for key, value in sample.items():
+        nominal_ndim = 1 if key.startswith(FRAME_ANGLE_PREFIX) else np.ndim(inputs.physical[key])
+        if np.ndim(value) > nominal_ndim:
+            return int(np.shape(value)[0])
+    return None
