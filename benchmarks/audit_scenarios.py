@@ -17,8 +17,8 @@ import time
 from pathlib import Path
 
 from lgp import PlannerConfig, solve
+from lgp.move_timing import carried_payload
 from lgp.plan_file import load_plan, save_document, save_plan
-from lgp.planner import _payload
 from lgp.timing import limit_violations
 from problems.scenarios import build_problem, load_scenarios
 
@@ -31,7 +31,7 @@ def _plan_file_and_limits(problem, result, config) -> str:
         again = save_document(Path(out) / "again.json", load_plan(path))
         file_ok = "file ok" if path.read_bytes() == again.read_bytes() else "FILE CHANGED ON RELOAD"
     violations = [v for seg, traj in zip(result.paths, result.trajectories, strict=True) if traj is not None
-                  for v in limit_violations(problem.arm(seg.arm), traj, _payload(problem, seg))]
+                  for v in limit_violations(problem.arm(seg.arm), traj, carried_payload(problem, seg))]
     untimed = sum(traj is None for traj in result.trajectories)
     limits = "limits ok" if not violations and not untimed else f"{len(violations)} violations, {untimed} untimed"
     return f"{file_ok}, {limits}"

@@ -77,7 +77,7 @@ def _arm_record(arm) -> dict:
     data = model.createData()
     pin.forwardKinematics(model, data, np.zeros(model.nq))
     pin.updateFramePlacements(model, data)
-    base = next((f.name for f in model.frames if f.name.endswith("link0")), model.frames[1].name)
+    base = arm.base_link or model.frames[1].name
     return {"name": arm.name, "joint_names": [n for n in model.names[1:]], "tcp_frame": arm.tcp_frame,
             "T_world_base": data.oMf[model.getFrameId(base)].homogeneous, "q_home_rad": arm.q_home,
             "grip_force_n": arm.grip_force_n, "effort_limits_nm": model.effortLimit,

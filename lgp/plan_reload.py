@@ -24,7 +24,8 @@ from lgp.nlp.paths import PathSegment
 from lgp.plan_file import PlanFileError, load_plan, replay_record
 from lgp.planner import DynamicCheck, PlanResult, Step
 from lgp.problem import Problem
-from lgp.sim.plan_replay import MujocoReplay, MujocoReplayConfig, replay_plan_mujoco
+from lgp.sim.plan_replay import replay_plan_mujoco
+from lgp.sim.replay_report import MujocoReplay, MujocoReplayConfig
 from lgp.timing import TimedTrajectory
 
 POSE_TOLERANCE_M = 1e-9

@@ -23,7 +23,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from lgp.batch import read_table  # noqa: E402
+from lgp.batch_table import read_table  # noqa: E402
 from lgp.errors import ConfigError  # noqa: E402
 
 PAPER_TABLE1_TIMES_S = {

@@ -87,12 +87,12 @@ class Problem:
     goal: frozenset[Fact]
     actions: tuple[GroundAction, ...]
     semantics: Semantics
+    support: str
+    """Name of the box the arms stand on: its top is a half-space for the collision spheres."""
     tag_order: tuple[str, ...] = ()
     description: str = ""
     object_shapes: Mapping[str, tuple[Cylinder, ...]] = field(default_factory=dict)
     """Cylinders in each movable object's own frame (for pictures of keyframes)."""
-    support: str = "table"
-    """Name of the box the arms stand on: its top is a half-space for the collision spheres."""
     object_masses_kg: Mapping[str, float] = field(default_factory=dict)
     """Mass of each movable object an arm may carry [kg] (its centre of mass is the centroid of
     its shapes): the verification checks the joint torques with it wherever it is carried."""

@@ -60,6 +60,8 @@ class ArmModel:
     """Each finger's travel from the centre [m] at which ``geometry`` and ``spheres`` were built."""
     finger_max_opening_m: float = 0.04
     """Largest travel of each finger from the centre [m] (the hand's widest opening / 2)."""
+    base_link: str = ""
+    """The link bolted to the support the arm stands on (it touches the support by design)."""
 
     @property
     def nq(self) -> int:

@@ -28,17 +28,8 @@ import pinocchio as pin
 from lgp.chain_inputs import ArmKinematics
 from lgp.mechanics.beam import G_STANDARD
 from lgp.nlp.paths import arm_timeline
+from lgp.tolerances import TOLERANCES
 from lgp.verify_motion import MotionCheck, check_plan
-
-POSITION_TOL_M = 1e-5
-"""Largest gripper or object position error accepted [m]."""
-AXIS_TOL = 1e-5
-"""Largest error of a rotation-matrix entry accepted [-]."""
-MARGIN_TOL = 1e-6
-"""Chain margins down to -MARGIN_TOL count as stable (IPOPT's constraint tolerance)."""
-CLEARANCE_TOL_M = -1e-4
-"""Mesh clearance accepted [m]: the spheres enclose the meshes, so a tiny negative value is
-numerical contact at a designed touch, not penetration."""
 
 
 @dataclass(frozen=True)
@@ -155,7 +146,7 @@ def verify(problem, nlp, solution, step_inputs: dict, paths=(), clearance_m: flo
         dp = np.abs(T_pin[:3, 3] - T_goal[:3, 3]).max()
         closing = np.sign(T_pin[:3, 1] @ T_goal[:3, 1]) if either_sign else 1.0
         dr = max(np.abs(T_pin[:3, 2] - T_goal[:3, 2]).max(), np.abs(T_pin[:3, 1] - closing * T_goal[:3, 1]).max())
-        if dp > POSITION_TOL_M or dr > AXIS_TOL:
+        if dp > TOLERANCES.pose_position_m or dr > TOLERANCES.pose_axis:
             failures.append(f"step {step} {name}: Pinocchio TCP off by {dp:.2e} m, axes by {dr:.2e}")
 
     held: dict[str, tuple[str, np.ndarray]] = {}
@@ -173,7 +164,7 @@ def verify(problem, nlp, solution, step_inputs: dict, paths=(), clearance_m: flo
             T_nlp = numeric(T_expr)
             checks["object placements"] += 1
             err = np.abs(poses[obj] - T_nlp).max()
-            if err > POSITION_TOL_M:
+            if err > TOLERANCES.pose_position_m:
                 failures.append(f"step {step} place {obj}: Pinocchio pose differs by {err:.2e} from the NLP's")
 
     for step, obj, name, T_obj_point, T_target, upright_only in nlp.object_targets:
@@ -188,7 +179,7 @@ def verify(problem, nlp, solution, step_inputs: dict, paths=(), clearance_m: flo
         dp = np.abs(T_point[:3, 3] - T_goal[:3, 3]).max()
         columns = [2] if upright_only else [1, 2]
         dr = np.abs(T_point[:3, columns] - T_goal[:3, columns]).max()
-        if dp > POSITION_TOL_M or dr > AXIS_TOL:
+        if dp > TOLERANCES.pose_position_m or dr > TOLERANCES.pose_axis:
             failures.append(f"step {step} {name}: Pinocchio pose off by {dp:.2e} m, axes by {dr:.2e}")
 
     for (step, arm_name), q in solution.configurations.items():
@@ -205,7 +196,7 @@ def verify(problem, nlp, solution, step_inputs: dict, paths=(), clearance_m: flo
         for chain in problem.semantics(act, state).chains:
             for label, margin in chain.margins(inputs).items():
                 checks["chain margins"] += 1
-                if float(np.min(margin)) < -MARGIN_TOL:
+                if float(np.min(margin)) < -TOLERANCES.margin:
                     failures.append(f"step {step} {label}: margin {float(np.min(margin)):.3g} < 0 (Pinocchio)")
 
     for segment in paths:

@@ -70,9 +70,11 @@ class Clearance:
     distance_m: float
 
 
-def default_ignore(link: str, obstacle: str) -> bool:
-    """The default skip rule: an arm's base link (``*link0``) on the obstacle named "table"."""
-    return obstacle == "table" and link.endswith("link0")
+def base_on_support(arms: Sequence[ArmModel], support: str | None) -> Callable[[str, str], bool]:
+    """The default skip rule: each arm's base link (``ArmModel.base_link``) on the box named
+    ``support`` (None: skip nothing)."""
+    bases = {arm.base_link for arm in arms}
+    return lambda link, obstacle: support is not None and obstacle == support and link in bases
 
 
 def min_clearance(clearances: Iterable[Clearance]) -> Clearance | None:
@@ -89,6 +91,7 @@ def keyframe_clearances(
     include_arm_pairs: bool = True,
     *,
     use_convex_hulls: bool = True,
+    support: str | None = None,
 ) -> list[Clearance]:
     """Signed mesh-level clearances [m] of one keyframe.
 
@@ -101,13 +104,13 @@ def keyframe_clearances(
     ``ignore(link, obstacle)`` returns True for pairs that touch by design (fingers vs the
     grasped object, a base on its table); for arm-arm pairs it is asked with the other arm's
     ``"<arm>:<link>"`` as obstacle, in both directions, and the pair is skipped if either answer
-    is True. ``None`` means ``default_ignore`` (skip ``*link0`` vs "table"); pass
-    ``lambda link, obstacle: False`` to check everything.
+    is True. ``None`` means :func:`base_on_support` (skip each arm's base link vs the box named
+    ``support``, the one it stands on); pass ``lambda link, obstacle: False`` to check everything.
 
     Returns one ``Clearance`` per (arm, link, obstacle), the minimum over the link's geometry
     objects, in a deterministic order (arms, then links, then obstacles).
     """
-    ignore_fn = default_ignore if ignore is None else ignore
+    ignore_fn = base_on_support(arms, support) if ignore is None else ignore
     request = coal.DistanceRequest()
     request.enable_signed_distance = True
 

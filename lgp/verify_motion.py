@@ -10,8 +10,8 @@ A plan is walked as pieces: each acting keyframe (with its declared contacts), a
 sampled so that no point moves more than ``max_step_m`` between samples (the retreat from the
 previous action and the approach to the next one with those actions' contacts, the rest with
 none). A pair that is not declared fails when it penetrates deeper than
-``PENETRATION_TOL_M``; one closer than the clearance is reported as near. At every grasp both
-finger pads must be within ``GRASP_GAP_TOL_M`` of the object.
+``Tolerances.penetration_m``; one closer than the clearance is reported as near. At every grasp both
+finger pads must be within ``Tolerances.grasp_gap_m`` of the object.
 """
 
 from __future__ import annotations
@@ -24,16 +24,10 @@ import pinocchio as pin
 
 from lgp import geometry
 from lgp.nlp.paths import dense_samples, numeric_world, reach_bounds_m
+from lgp.tolerances import TOLERANCES
 from lgp.types import Box
 from lgp.verify_collisions import _arm_shapes, _transform
 
-PENETRATION_TOL_M = 1e-3
-"""Depth [m] beyond which an undeclared pair counts as colliding (coal's EPA noise at resting
-contacts is far smaller)."""
-DECLARED_PENETRATION_TOL_M = 2e-3
-"""Depth [m] a declared contact may reach (pads closed on an object, a bottle on its support)."""
-GRASP_GAP_TOL_M = 1e-3
-"""Largest gap or depth [m] between a closed finger pad and the object it grasps."""
 NEAR_M = 0.02
 """Pairs whose bounding spheres are farther apart than this [m] are not measured."""
 
@@ -172,15 +166,15 @@ def _measure(bodies, where, touch, held_by, clearance_m, request, out, support: 
         d = float(coal.distance(a.shape, _transform(Ta), b.shape, _transform(Tb), request, result))
         declared = _declared(a, b, touch, held_by)
         if declared:
-            if d < -DECLARED_PENETRATION_TOL_M:
+            if d < -TOLERANCES.declared_penetration_m:
                 out["penetrations"].append(PairReport(where, a.name, b.name, d))
             continue
-        if d < -PENETRATION_TOL_M:
+        if d < -TOLERANCES.penetration_m:
             out["penetrations"].append(PairReport(where, a.name, b.name, d))
         if resting:   # objects at rest touch their supports; only a penetration counts
             continue
         smallest = min(smallest, d)
-        if -PENETRATION_TOL_M <= d < clearance_m:
+        if -TOLERANCES.penetration_m <= d < clearance_m:
             out["near"].append(PairReport(where, a.name, b.name, d))
     return smallest
 
@@ -258,7 +252,7 @@ def _grasp_gaps(bodies, arm, obj, where, request, failures, finger_links) -> lis
     out = []
     for link, gap in sorted(fingers.items()):
         out.append((f"{where}: {link}", gap))
-        if abs(gap) > GRASP_GAP_TOL_M:
+        if abs(gap) > TOLERANCES.grasp_gap_m:
             failures.append(f"{where}: {link} is {gap * 1000:.1f} mm from {obj} (a grasp must touch)")
     if len(fingers) < 2:
         failures.append(f"{where}: found {len(fingers)} fingers near {obj}")

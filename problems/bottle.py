@@ -384,7 +384,8 @@ def problem(*, arms: int = 1, mat: bool = True, bottle_on: str = "table", name: 
     return Problem(
         name=name, arms=cell.arms, boxes=scene["boxes"], cylinders=scene["cylinders"],
         objects=scene["objects"], initial=frozenset(initial), goal=frozenset({fact("cap_removed")}),
-        actions=tuple(_actions(arm_names, surfaces)), semantics=semantics, tag_order=TAG_ORDER,
+        actions=tuple(_actions(arm_names, surfaces)), semantics=semantics, support=cell.table.name,
+        tag_order=TAG_ORDER,
         description=f"bottle on {bottle_on}, table mu {params.table_mu}, {arms} arm(s), mat={mat}",
         object_shapes=_object_shapes(params),
         object_masses_kg={"bottle": params.bottle_mass_kg + params.cap_mass_kg, "tool": params.tool_mass_kg},

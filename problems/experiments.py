@@ -47,7 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from lgp import robustness
-from lgp.batch import Progress, RunSpec, format_value
+from lgp.batch_table import Progress, RunSpec, format_value
 from lgp.chain_inputs import ChainInputs, random_variables, with_sample
 from lgp.errors import LgpError, ProblemError, shown
 from lgp.planner import PlannerConfig, solve

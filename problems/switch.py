@@ -133,7 +133,8 @@ def problem(*, arms: int = 1, **overrides) -> Problem:
     return Problem(name="switch", arms=cell.arms, boxes=(cell.table,), cylinders=(),
                    objects={"switch": T_world_switch}, initial=frozenset(common.fact("hand_empty", r) for r in names),
                    goal=frozenset({common.fact("switched")}), actions=tuple(acts),
-                   semantics=_semantics(p, effort, side, T_world_top), tag_order=("SL", "SF", "PF"),
+                   semantics=_semantics(p, effort, side, T_world_top), support=cell.table.name,
+                   tag_order=("SL", "SF", "PF"),
                    description=f"slide a switch, table mu {p.table_mu}, {arms} arm(s)",
                    object_shapes={"switch": (shape,)},
                    recipe={"factory": "problems.switch:problem", "arguments": {"arms": arms, **overrides}})

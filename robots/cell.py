@@ -21,7 +21,7 @@ import numpy as np
 from lgp import spatial
 from lgp.errors import ProblemError
 from lgp.types import ArmModel, Box, Vise
-from robots.panda import DEFAULT_FINGER_OPENING_M, FINGER_LINKS, HAND_FRAME, TCP_FRAME, load_panda
+from robots.panda import BASE_LINK, DEFAULT_FINGER_OPENING_M, FINGER_LINKS, HAND_FRAME, TCP_FRAME, load_panda
 from robots.spheres import fit_arm_spheres
 
 ARM_BASE_OFFSET_Y_M = 0.55
@@ -96,7 +96,7 @@ def make_arm(name: str, T_world_base: np.ndarray, grip_force_n: float = 50.0) ->
         name=name, model=model, geometry=geometry, tcp_frame=TCP_FRAME,
         spheres=fit_arm_spheres(model, geometry), q_home=Q_HOME.copy(), grip_force_n=float(grip_force_n),
         hand_frame=HAND_FRAME, finger_links=FINGER_LINKS, finger_geometry_opening_m=DEFAULT_FINGER_OPENING_M,
-        finger_max_opening_m=0.04,
+        finger_max_opening_m=0.04, base_link=BASE_LINK,
     )
 
 

@@ -29,6 +29,8 @@ ARM_LINK_FRAMES = tuple(f"panda_link{i}" for i in range(8)) + (
 FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
 FINGER_LINKS = ("panda_leftfinger", "panda_rightfinger")
 """The left finger moves along +y of the hand frame as the hand opens, the right one along -y."""
+BASE_LINK = "panda_link0"
+"""The link bolted to the table (its collision mesh rests on the table top)."""
 DEFAULT_FINGER_OPENING_M = 0.04
 """Each finger's travel from the centre [m] (URDF range 0 to 0.04)."""
 

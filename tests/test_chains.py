@@ -98,3 +98,23 @@ def test_frame_angle_turns_the_joint_frame_as_a_rotated_frame_would():
     batch = chain.joint_wrenches(with_sample(nominal, sample))["pad"]
     np.testing.assert_allclose(batch[0], out["pad"], atol=1e-12)
     np.testing.assert_allclose(batch[1], chain.joint_wrenches(nominal)["pad"], atol=1e-12)
+
+
+def test_a_missing_chain_input_is_an_error_naming_it():
+    """No silent defaults: a parameter, a choice or an arm's kinematics the chain needs but the
+    inputs lack is a ProblemError that names it."""
+    from lgp.chain_inputs import ArmKinematics, chain_inputs
+    from lgp.errors import ProblemError
+
+    inputs = ChainInputs(PHYSICAL, {"f_extra": 5.0})
+    with pytest.raises(ProblemError, match="'finger_mu'"):
+        inputs.param("finger_mu")
+    with pytest.raises(ProblemError, match="no arm kinematics"):
+        inputs.arm("arm0")
+    with_arm = ChainInputs(PHYSICAL, arms={"arm1": ArmKinematics(np.zeros(7), np.zeros((6, 7)), np.eye(4))})
+    with pytest.raises(ProblemError, match="'arm0'"):
+        with_arm.tcp_or_nominal("arm0", np.eye(4))
+    assert inputs.tcp_or_nominal("arm0", 2 * np.eye(4))[0, 0] == 2.0   # the pre-check only
+    sem = ActionSemantics(params=(ContinuousParam("f_extra", 0.0, 1.0, 0.0, "N"),), physical=PHYSICAL)
+    with pytest.raises(ProblemError, match=r"\['f_extra'\]"):
+        chain_inputs(sem, {})

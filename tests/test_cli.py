@@ -42,7 +42,7 @@ def test_infeasible_problem_exits_1_with_reasons(capsys):
 def test_the_summary_shows_the_skeleton_of_each_strategy_that_got_furthest():
     """A strategy pruned twice and then rejected by its replay is summarised by the replay's
     reason (the first record alone said "pruned")."""
-    from lgp.__main__ import _summary
+    from lgp.cli_summary import _summary
     from lgp.planner import PlanResult, SkeletonRecord
 
     records = (SkeletonRecord("SP+WF", ("a",), "pruned", "weight0 slips"),

@@ -45,14 +45,15 @@ def test_dense_path_check_catches_a_pose_through_the_table():
     from lgp.logic import enumerate_skeletons
     from lgp.nlp import keyframes
     from lgp.nlp.paths import _dense_violation, _rows_function, dense_samples, numeric_world, reach_bounds_m
-    from lgp.planner import PlannerConfig, _force_choices
+    from lgp.planner import PlannerConfig
+    from lgp.scoring import force_choices
     from problems import bottle
 
     problem = bottle.problem(bottle_on="mat", arms=1)
     functions = {arm.name: keyframes.ArmFunctions(arm) for arm in problem.arms}
     skeleton = next(s for s in enumerate_skeletons(problem.initial, problem.goal, problem.actions, 4)
                     if s.strategy(problem.tag_order) == "GT+SF(M)")
-    choices, _ = _force_choices(problem, skeleton, PlannerConfig())
+    choices, _ = force_choices(problem, skeleton, PlannerConfig())
     nlp = keyframes.build(problem, skeleton, functions, choices, clearance_m=0.005)
     solution = keyframes.solve(nlp)
     world = numeric_world(nlp, nlp.move_worlds[0], solution.x)

@@ -89,7 +89,7 @@ def test_unreachable_bottle_is_reported_per_strategy():
 def test_free_extra_force_and_surrogate_cost(high_mu):
     import casadi as ca
 
-    from lgp import robustness
+    from lgp.robust_surrogate import surrogate_cost
 
     problem, functions = high_mu
     sk = _first_skeleton(problem, "GT+SF(T)")
@@ -103,11 +103,11 @@ def test_free_extra_force_and_surrogate_cost(high_mu):
     p = bottle.BottleParams(table_mu=0.6)
     N = p.f_z_n + 20.0 + p.bottle_mass_kg * 9.81
     margin = 1 - (p.t_z_nm / (0.6 * p.bottle_radius_m * p.table_mu * N)) ** 2
-    assert cost(robust) - cost(plain) == pytest.approx(robustness.surrogate_cost(margin, 0.1), rel=1e-9)
+    assert cost(robust) - cost(plain) == pytest.approx(surrogate_cost(margin, 0.1), rel=1e-9)
 
 
 def test_verification_recomputes_margins_with_pinocchio(high_mu):
-    from lgp.planner import _score
+    from lgp.scoring import score
     from lgp.verify import verify
 
     problem, functions = high_mu
@@ -115,7 +115,7 @@ def test_verification_recomputes_margins_with_pinocchio(high_mu):
     choices = {1: {"f_extra": 20.0}}
     nlp = keyframes.build(problem, sk, functions, choices)
     sol = keyframes.solve(nlp, starts=2)
-    steps, *_, step_inputs = _score(problem, sk, nlp, sol, choices, PlannerConfig())
+    step_inputs = score(problem, sk, nlp, sol, choices, PlannerConfig()).step_inputs
     # the NLP's own Jacobian and gravity torques are ignored: replacing them by nonsense changes nothing
     nonsense = ArmKinematics(1e3 * np.ones(7), 1e3 * np.ones((6, 7)), np.eye(4))
     corrupted = {s: replace(v, arms={**v.arms, "arm0": nonsense}) for s, v in step_inputs.items()}

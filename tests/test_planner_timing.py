@@ -48,7 +48,7 @@ def test_carried_block_is_in_the_torque_limits_and_empty_arm_timing_is_caught():
     """SP+WF carries the 4.5 kg block: its move is timed with the block (within every limit, by
     Pinocchio inverse dynamics with the block), while the same path timed for the empty arm
     would need far more than joint 2's 87 N·m with the block in the hand."""
-    from lgp.planner import _payload
+    from lgp.move_timing import carried_payload
     from lgp.timing import time_path
     from problems import nut
 
@@ -56,9 +56,9 @@ def test_carried_block_is_in_the_torque_limits_and_empty_arm_timing_is_caught():
     plan = solve(problem, PlannerConfig())
     assert plan.found and plan.strategy == "SP+WF"
     for seg, traj in zip(plan.paths, plan.trajectories, strict=True):   # every move, with what it carries
-        assert limit_violations(problem.arm(seg.arm), traj, _payload(problem, seg)) == [], seg.step
-    carried = [(s, t, _payload(problem, s)) for s, t in zip(plan.paths, plan.trajectories, strict=True)
-               if _payload(problem, s) is not None and _payload(problem, s).mass_kg > 4.0]
+        assert limit_violations(problem.arm(seg.arm), traj, carried_payload(problem, seg)) == [], seg.step
+    carried = [(s, t, carried_payload(problem, s)) for s, t in zip(plan.paths, plan.trajectories, strict=True)
+               if carried_payload(problem, s) is not None and carried_payload(problem, s).mass_kg > 4.0]
     assert carried
     segment, traj, payload = carried[0]
     arm = problem.arm(segment.arm)

@@ -62,7 +62,8 @@ def test_the_readme_shows_examples_of_every_command():
 @pytest.mark.parametrize("command,comment", EXAMPLES, ids=[c for c, _ in EXAMPLES])
 def test_every_readme_example_is_valid_input(command, comment, tmp_path):
     """Each example's flags, names and files are accepted (the same checks ``main`` runs first)."""
-    from lgp.__main__ import _check_flags, _parser, _problem
+    from lgp.__main__ import _parser
+    from lgp.cli_commands import _check_flags, _problem
 
     args = _parser().parse_args(_argv(command, tmp_path))
     if args.command == "solve":

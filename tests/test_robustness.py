@@ -10,6 +10,7 @@ from scipy.stats import norm
 
 from lgp import robustness as rb
 from lgp.errors import ConfigError, ProblemError
+from lgp.robust_surrogate import margin_sigma, surrogate_cost
 
 K = rb.ParamKind
 
@@ -85,17 +86,17 @@ def test_bad_parameter_descriptions_raise():
     with pytest.raises(ProblemError, match="mu"):
         rb.sample_parameters({"mu": math.nan}, {"mu": K.FRICTION}, sizes)
     with pytest.raises(ProblemError, match="sigma"):
-        rb.surrogate_cost(1.0, 0.0)
+        surrogate_cost(1.0, 0.0)
 
 
 def test_monte_carlo_matches_surrogate_on_linear_case():
     nominal, kinds = linear_case()
     sizes = rb.PerturbationSizes(friction_rel=0.1, samples=4000, seed=3)
     est = rb.monte_carlo(lambda p: {"slide": p["mu"] * p["normal"] - p["force"]}, nominal, kinds, sizes)
-    sigma = rb.margin_sigma(lambda p: p["mu"] * p["normal"] - p["force"], nominal, kinds, sizes)
+    sigma = margin_sigma(lambda p: p["mu"] * p["normal"] - p["force"], nominal, kinds, sizes)
     assert sigma == pytest.approx(0.1 * 0.5 * 20.0, rel=1e-9)
     m0 = 0.5 * 20.0 - 8.5
-    surrogate_pr = math.exp(-rb.surrogate_cost(m0, sigma))
+    surrogate_pr = math.exp(-surrogate_cost(m0, sigma))
     assert surrogate_pr == pytest.approx(norm.cdf(m0 / sigma), abs=1e-12)
     assert abs(est.probability - surrogate_pr) < 0.05
     assert est.cost == pytest.approx(-math.log(est.probability))
@@ -135,19 +136,19 @@ def test_monte_carlo_extremes_and_worst_label():
 def test_surrogate_matches_log_ndtr_numpy_and_casadi():
     z = np.concatenate([-np.logspace(3, -3, 300), [0.0], np.logspace(-3, 1.5, 200), [-3.0]])
     ref = -log_ndtr(z)
-    got = rb.surrogate_cost(z * 0.7, 0.7)
+    got = surrogate_cost(z * 0.7, 0.7)
     np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-15)
     m, s = ca.SX.sym("m"), ca.SX.sym("s")
-    cost = rb.surrogate_cost(m, s)
+    cost = surrogate_cost(m, s)
     f = ca.Function("c", [m, s], [cost, ca.gradient(cost, m)])
     for zi in z:
         value, grad = f(zi * 0.7, 0.7)
-        assert float(value) == pytest.approx(rb.surrogate_cost(zi * 0.7, 0.7), rel=1e-12, abs=1e-15)
+        assert float(value) == pytest.approx(surrogate_cost(zi * 0.7, 0.7), rel=1e-12, abs=1e-15)
         assert np.isfinite(float(grad)) and float(grad) <= 0.0
     # far in the infeasible region the gradient approaches the asymptote -z/σ
     _, grad = f(-70.0, 0.7)
     assert float(grad) == pytest.approx(100.0 / 0.7 * (-1), rel=1e-3)
-    assert rb.surrogate_cost(-np.inf, 1.0) == np.inf and rb.surrogate_cost(np.inf, 1.0) == 0.0
+    assert surrogate_cost(-np.inf, 1.0) == np.inf and surrogate_cost(np.inf, 1.0) == 0.0
 
 
 def test_margin_sigma_vector_parameters():
@@ -158,12 +159,12 @@ def test_margin_sigma_vector_parameters():
     def margins(p):
         return np.array([p["w"] @ [1.0, -1.0, 0.5], np.sin(p["angle"]) * p["w"][0]])
 
-    sigma = rb.margin_sigma(margins, nominal, kinds, sizes)
+    sigma = margin_sigma(margins, nominal, kinds, sizes)
     std_w = 0.2 * nominal["w"]
     expected0 = math.sqrt(sum((g * s) ** 2 for g, s in zip([1.0, -1.0, 0.5], std_w, strict=True)))
     expected1 = math.hypot(math.sin(0.1) * std_w[0], math.cos(0.1) * 1.0 * 0.05)
     np.testing.assert_allclose(sigma, [expected0, expected1], rtol=1e-8)
-    assert rb.margin_sigma(lambda p: p["w"][0], nominal, {}, sizes) == 0.0
+    assert margin_sigma(lambda p: p["w"][0], nominal, {}, sizes) == 0.0
 
 
 def test_rotation_from_angles_matches_scipy():

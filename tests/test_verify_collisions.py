@@ -17,7 +17,7 @@ import pytest
 from lgp import spatial
 from lgp.errors import ProblemError
 from lgp.types import ArmModel, Box, Cylinder
-from lgp.verify_collisions import Clearance, default_ignore, keyframe_clearances, min_clearance
+from lgp.verify_collisions import Clearance, base_on_support, keyframe_clearances, min_clearance
 from robots.cell import make_cell
 
 TOY_HALF_M = np.array([0.10, 0.05, 0.02])
@@ -132,7 +132,7 @@ def link_vertices_world(arm: ArmModel, q: np.ndarray) -> dict[str, np.ndarray]:
 
 def test_home_clearance_to_table_matches_lowest_vertex(cell):
     arm = cell.arm("arm0")
-    clearances = keyframe_clearances([arm], {"arm0": arm.q_home}, [cell.table], [])
+    clearances = keyframe_clearances([arm], {"arm0": arm.q_home}, [cell.table], [], support="table")
     table = {c.link: c.distance_m for c in clearances}
     vertices = link_vertices_world(arm, arm.q_home)
     assert "panda_link0" not in table                       # default ignore: base on its table
@@ -149,7 +149,7 @@ def test_box_at_tcp_touches_hand(cell):
     pin.framesForwardKinematics(arm.model, data, arm.q_home)
     tcp = data.oMf[arm.model.getFrameId(arm.tcp_frame)].translation.copy()
     target = Box("target", spatial.translation(tcp), np.array([0.10, 0.10, 0.10]))
-    clearances = keyframe_clearances([arm], {"arm0": arm.q_home}, [cell.table, target], [])
+    clearances = keyframe_clearances([arm], {"arm0": arm.q_home}, [cell.table, target], [], support="table")
     at_target = {c.link: c.distance_m for c in clearances if c.obstacle == "target"}
     assert at_target["panda_leftfinger"] <= 0.0
     assert at_target["panda_rightfinger"] <= 0.0
@@ -174,7 +174,7 @@ def test_hull_distances_agree_with_triangle_meshes(cell):
 
 def test_arms_at_home_are_clear_of_each_other(cell):
     configurations = {arm.name: arm.q_home for arm in cell.arms}
-    clearances = keyframe_clearances(cell.arms, configurations, [cell.table], [])
+    clearances = keyframe_clearances(cell.arms, configurations, [cell.table], [], support="table")
     pairs = [c for c in clearances if ":" in c.obstacle]
     n_links = len(link_vertices_world(cell.arms[0], cell.arms[0].q_home))
     assert len(pairs) == n_links * n_links
@@ -182,7 +182,7 @@ def test_arms_at_home_are_clear_of_each_other(cell):
     assert min(c.distance_m for c in pairs) > 0.0
     # TCPs are 0.2 m apart at home (y = -0.1 and +0.1), so the hands are closer than that
     assert min(c.distance_m for c in pairs) < 0.2
-    assert not [c for c in keyframe_clearances(cell.arms, configurations, [cell.table], [],
+    assert not [c for c in keyframe_clearances(cell.arms, configurations, [cell.table], [], support="table",
                                                include_arm_pairs=False) if ":" in c.obstacle]
 
 
@@ -200,7 +200,9 @@ def test_ignore_callback(cell):
     # a custom rule replaces the default one: link0 on the table is checked and just touches
     link0 = [c for c in kept if c.link == "panda_link0" and c.obstacle == "table"]
     assert len(link0) == 1 and abs(link0[0].distance_m) < 5e-3
-    assert default_ignore("panda_link0", "table") and not default_ignore("panda_link1", "table")
+    default = base_on_support(cell.arms, "table")
+    assert default("panda_link0", "table") and not default("panda_link1", "table")
+    assert not base_on_support(cell.arms, None)("panda_link0", "table")
 
     # arm-arm pairs are asked in both directions: ignoring "arm0:*" also drops arm0's entries
     both = keyframe_clearances(cell.arms, configurations, [], [],
@@ -208,7 +210,7 @@ def test_ignore_callback(cell):
     assert both == []
 
     # arms without a configuration are skipped entirely
-    single = keyframe_clearances(cell.arms, {"arm1": arm1.q_home}, [cell.table], [])
+    single = keyframe_clearances(cell.arms, {"arm1": arm1.q_home}, [cell.table], [], support="table")
     assert {c.arm for c in single} == {"arm1"} and all(":" not in c.obstacle for c in single)
 
 

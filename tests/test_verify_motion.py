@@ -11,8 +11,10 @@ from lgp.logic import enumerate_skeletons
 from lgp.nlp import keyframes
 from lgp.nlp.collision import World
 from lgp.nlp.paths import plan_paths
-from lgp.planner import PlannerConfig, _force_choices, solve
-from lgp.verify_motion import GRASP_GAP_TOL_M, check_plan
+from lgp.planner import PlannerConfig, solve
+from lgp.scoring import force_choices
+from lgp.tolerances import TOLERANCES
+from lgp.verify_motion import check_plan
 from problems import bottle
 from problems.scenarios import build_problem, load_scenarios
 
@@ -25,7 +27,7 @@ def plan():
     functions = {arm.name: keyframes.ArmFunctions(arm) for arm in problem.arms}
     skeleton = next(s for s in enumerate_skeletons(problem.initial, problem.goal, problem.actions, 4)
                     if s.strategy(problem.tag_order) == "GT+SF(M)")
-    choices, reason = _force_choices(problem, skeleton, config)
+    choices, reason = force_choices(problem, skeleton, config)
     assert not reason
     nlp = keyframes.build(problem, skeleton, functions, choices, clearance_m=config.clearance_m)
     solution = keyframes.solve(nlp)
@@ -39,7 +41,7 @@ def test_clean_plan_passes_with_touching_pads(plan):
     assert check.failures == () and check.penetrations == ()
     assert check.samples > 100              # keyframes and every move, densely
     assert len(check.grasp_gaps_m) == 4     # two pads at the twist's grasp and at the cap's pick
-    assert all(abs(gap) <= GRASP_GAP_TOL_M for _, gap in check.grasp_gaps_m)
+    assert all(abs(gap) <= TOLERANCES.grasp_gap_m for _, gap in check.grasp_gaps_m)
     assert check.min_clearance_m > 0.0
 
 
@@ -93,7 +95,7 @@ def test_every_scenario_plan_walks_clean(scenario):
     motion = result.verification.motion
     assert result.verification.passed, result.verification.failures[:3]
     assert motion.penetrations == () and motion.samples > 100
-    assert all(abs(gap) <= GRASP_GAP_TOL_M for _, gap in motion.grasp_gaps_m)
+    assert all(abs(gap) <= TOLERANCES.grasp_gap_m for _, gap in motion.grasp_gaps_m)
 
 
 def test_a_plan_that_fails_verification_is_not_the_answer(monkeypatch):

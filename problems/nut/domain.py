@@ -89,7 +89,8 @@ def problem(*, arms: int = 1, weights_kg=(0.5, 1.0, 2.0, 3.0, 4.5), nut_torque_n
     return Problem(
         name=name, arms=cell.arms, boxes=scene["boxes"], cylinders=(), objects=scene["objects"],
         initial=frozenset(initial), goal=frozenset({fact("nut_twisted")}),
-        actions=tuple(_actions(arm_names, weights)), semantics=semantics, tag_order=TAG_ORDER,
+        actions=tuple(_actions(arm_names, weights)), semantics=semantics, support=cell.table.name,
+        tag_order=TAG_ORDER,
         description=f"nut torque {params.nut_torque_nm} N·m, {arms} arm(s), weights [{masses}] kg",
         object_shapes=_object_shapes(params, scene),
         object_masses_kg={"spanner": params.spanner_mass_kg, "beam": params.beam_mass_kg,

@@ -7,14 +7,15 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from lgp import robustness, spatial
+from lgp import spatial
 from lgp.chain_inputs import ArmKinematics, chain_inputs
 from lgp.errors import ModelError, ProblemError
 from lgp.logic import Skeleton
 from lgp.nlp import collision
 from lgp.nlp.keyframes.context import StepContext
-from lgp.nlp.keyframes.nlp import AUX_PREFIX, MOVE_ACTIONS, KeyframeNlp
+from lgp.nlp.keyframes.nlp import AUX_PREFIX, MOVE_ACTIONS, Approach, Keyframe, KeyframeNlp
 from lgp.problem import Problem
+from lgp.robust_surrogate import surrogate_cost
 
 FORCE_ANCHOR_WEIGHT = 10.0
 """Weight of ``((f - f_precheck) / range)²`` that keeps a free force parameter near the
@@ -43,7 +44,7 @@ def build(problem: Problem, skeleton: Skeleton, functions: dict, force_choices: 
         for arm in sem.arms:
             f = functions[arm]
             q_vars[(step, arm)] = nlp.variable(f"q_{arm}_s{step}", f.arm.nq, f.lower, f.upper, f.arm.q_home)
-            nlp.keyframes.append((step, arm, f"q_{arm}_s{step}"))
+            nlp.keyframes.append(Keyframe(step, arm, f"q_{arm}_s{step}"))
     moves = {step: act.args[0] for step, act in enumerate(skeleton.actions) if act.name in MOVE_ACTIONS}
     last_q: dict[str, ca.SX] = {}
     for step, (act, sem) in enumerate(zip(skeleton.actions, sems, strict=False)):
@@ -183,7 +184,7 @@ def _add_arm_keyframe(nlp: KeyframeNlp, ctx: StepContext, arm: str, before, move
     for kind, world, opening, holding in configs:
         name = f"q_{kind}_{arm}_s{ctx.step}"
         q_k = nlp.variable(name, f.arm.nq, f.lower, f.upper, f.arm.q_home)
-        nlp.approaches.append((ctx.step, arm, kind, name))
+        nlp.approaches.append(Approach(ctx.step, arm, kind, name))
         nlp.approach_openings[(ctx.step, arm, kind)] = opening
         nlp.cost += APPROACH_WEIGHT * ca.sumsqr(q_k - q)
         T_k = _offset_target(T_contact, holding)
@@ -234,7 +235,7 @@ def _add_chain_constraints(nlp: KeyframeNlp, ctx: StepContext, sem, params: dict
                         lazy=joint.needs_kinematics)
             sigma = sigmas.get(tag)
             if sigma is not None and sigma > 0.0:
-                nlp.cost += ca.sum1(ca.vec(robustness.surrogate_cost(margin, sigma)))
+                nlp.cost += ca.sum1(ca.vec(surrogate_cost(margin, sigma)))
 
 
 def _add_collisions(nlp: KeyframeNlp, step: int, label: str, world, arm: str, prefix: str) -> None:

@@ -7,7 +7,7 @@ import casadi as ca
 import numpy as np
 
 from lgp import spatial
-from lgp.nlp.keyframes.nlp import KeyframeNlp
+from lgp.nlp.keyframes.nlp import Grasp, GripperTarget, KeyframeNlp, ObjectEvent, ObjectTarget
 
 
 class StepContext:
@@ -34,13 +34,13 @@ class StepContext:
         """From now on ``obj`` moves with ``arm``'s gripper, at its pose relative to it now."""
         T_tcp_obj = spatial.compose(spatial.inverse(self.tcp_pose(arm)), self.object_pose(obj))
         self._nlp.attached[obj] = (arm, T_tcp_obj)
-        self._nlp.object_events.append((self.step, "attach", obj, arm, self.object_pose(obj)))
+        self._nlp.object_events.append(ObjectEvent(self.step, "attach", obj, arm, self.object_pose(obj)))
 
     def detach(self, obj: str) -> None:
         """Leave ``obj`` where it is now (its pose at this step)."""
         pose = self.object_pose(obj)
         arm = self._nlp.attached.get(obj, (None,))[0]
-        self._nlp.object_events.append((self.step, "detach", obj, arm, pose))
+        self._nlp.object_events.append(ObjectEvent(self.step, "detach", obj, arm, pose))
         self._nlp.attached.pop(obj, None)
         self._nlp.poses[obj] = pose
 
@@ -50,7 +50,7 @@ class StepContext:
         self._nlp.step_touch.add((arm, obj))
         self._nlp.step_opening[arm] = float(opening_m)
         self._nlp.step_grasped.add(arm)
-        self._nlp.grasps.append((self.step, arm, obj, float(opening_m)))
+        self._nlp.grasps.append(Grasp(self.step, arm, obj, float(opening_m)))
 
     def touch(self, a: str, b: str) -> None:
         """Declare a contact of this keyframe: (arm, obj) lets the arm's hand and fingers touch
@@ -76,7 +76,7 @@ class StepContext:
         pose with Pinocchio's forward kinematics). With ``either_closing_sign`` the closing
         axis may point either way along the target's (a symmetric handle grasped turned by pi
         about the approach axis is the same grasp)."""
-        self._nlp.gripper_targets.append((self.step, arm, name, T_target, either_closing_sign))
+        self._nlp.gripper_targets.append(GripperTarget(self.step, arm, name, T_target, either_closing_sign))
         T_actual = self.tcp_pose(arm)
         if not either_closing_sign:
             self.pose_equal(name, T_actual, T_target)
@@ -91,7 +91,7 @@ class StepContext:
         """The frame ``T_obj_point`` (fixed in ``obj``, e.g. a tool tip) at ``T_target``: its
         position and, with ``upright_only``, its z axis; else its whole orientation. Recorded,
         so the verification checks it with the object carried by Pinocchio's kinematics."""
-        self._nlp.object_targets.append((self.step, obj, name, np.asarray(T_obj_point, dtype=float),
+        self._nlp.object_targets.append(ObjectTarget(self.step, obj, name, np.asarray(T_obj_point, dtype=float),
                                          T_target, upright_only))
         T_actual = spatial.compose(self.object_pose(obj), ca.DM(np.asarray(T_obj_point, dtype=float)))
         if not upright_only:

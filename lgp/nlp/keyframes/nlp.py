@@ -8,6 +8,7 @@ and the initial guess of one skeleton's keyframe NLP, printable and evaluable wi
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -44,6 +45,76 @@ class Constraint:
     @property
     def label(self) -> str:
         return f"step {self.step} {self.action}: {self.name}"
+
+
+class Variable(NamedTuple):
+    """A decision variable: its name, CasADi column and per-element bounds and initial value."""
+
+    name: str
+    x: ca.SX
+    lower: np.ndarray
+    upper: np.ndarray
+    initial: np.ndarray
+
+
+class Keyframe(NamedTuple):
+    """The configuration variable ``variable`` of ``arm`` at ``step``."""
+
+    step: int
+    arm: str
+    variable: str
+
+
+class GripperTarget(NamedTuple):
+    """``arm``'s TCP must be at ``T_world_target`` at ``step`` (``either_sign``: the closing axis
+    may point either way, for symmetric grasps)."""
+
+    step: int
+    arm: str
+    name: str
+    T_world_target: object
+    either_sign: bool
+
+
+class ObjectEvent(NamedTuple):
+    """``obj`` attached to (kind "attach") or released by (kind "detach") ``arm`` at ``step``,
+    where it then is at ``T_world_obj``."""
+
+    step: int
+    kind: str
+    obj: str
+    arm: str
+    T_world_obj: object
+
+
+class ObjectTarget(NamedTuple):
+    """The point ``T_obj_point`` of ``obj`` must be at ``T_target`` at ``step`` (``upright``:
+    only its z axis must agree)."""
+
+    step: int
+    obj: str
+    name: str
+    T_obj_point: np.ndarray
+    T_target: object
+    upright: bool
+
+
+class Approach(NamedTuple):
+    """The pre- or post-contact configuration variable of ``arm`` around ``step``."""
+
+    step: int
+    arm: str
+    kind: str
+    variable: str
+
+
+class Grasp(NamedTuple):
+    """``arm``'s fingers close on ``obj`` at ``step`` with each finger's travel ``opening_m`` [m]."""
+
+    step: int
+    arm: str
+    obj: str
+    opening_m: float
 
 
 class ArmFunctions:
@@ -89,8 +160,6 @@ class ArmFunctions:
         self.upper = np.asarray(arm.model.upperPositionLimit, dtype=float)
 
 
-
-
 @dataclass(eq=False)
 class KeyframeNlp:
     """An inspectable keyframe NLP (variables, labelled constraints, bounds, initial guess)."""
@@ -98,20 +167,20 @@ class KeyframeNlp:
     problem: Problem
     skeleton: Skeleton
     functions: dict
-    variables: list = field(default_factory=list)   # (name, SX, lower, upper, initial)
-    constraints: list = field(default_factory=list)
+    variables: list[Variable] = field(default_factory=list)
+    constraints: list[Constraint] = field(default_factory=list)
     cost: ca.SX = field(default_factory=lambda: ca.SX(0.0))
     current_q: dict = field(default_factory=dict)
     poses: dict = field(default_factory=dict)
     attached: dict = field(default_factory=dict)
-    keyframes: list = field(default_factory=list)   # (step, arm, variable name)
+    keyframes: list[Keyframe] = field(default_factory=list)
     task_frames: dict = field(default_factory=dict)  # step -> T_world_task
     chain_inputs: dict = field(default_factory=dict)  # step -> the ChainInputs (CasADi) its chains read
-    gripper_targets: list = field(default_factory=list)  # (step, arm, name, T_world_target, either sign)
-    object_events: list = field(default_factory=list)    # (step, "attach"|"detach", obj, arm, T_world_obj)
-    object_targets: list = field(default_factory=list)   # (step, obj, name, T_obj_point, T_target, upright)
+    gripper_targets: list[GripperTarget] = field(default_factory=list)
+    object_events: list[ObjectEvent] = field(default_factory=list)
+    object_targets: list[ObjectTarget] = field(default_factory=list)
     step_object_poses: dict = field(default_factory=dict)  # step -> {obj: T_world_obj after the step}
-    approaches: list = field(default_factory=list)   # (step, arm, "pre" | "post", variable name)
+    approaches: list[Approach] = field(default_factory=list)
     move_worlds: dict = field(default_factory=dict)  # move step -> collision.World during the move
     opening: dict = field(default_factory=dict)      # arm -> finger travel while it stands [m]
     moving_opening: dict = field(default_factory=dict)  # arm -> finger travel during its next move [m]
@@ -121,7 +190,7 @@ class KeyframeNlp:
     last_move: dict = field(default_factory=dict)     # arm -> step of its latest move
     standing: dict = field(default_factory=dict)      # arm -> contacts it keeps while it stands at its keyframe
     approach_openings: dict = field(default_factory=dict)  # (step, arm, "pre" | "post") -> finger travel [m]
-    grasps: list = field(default_factory=list)   # (step, arm, obj, finger travel [m]): fingers closed on obj
+    grasps: list[Grasp] = field(default_factory=list)
     step_opening: dict = field(default_factory=dict)  # arm -> finger travel at the current keyframe
     step_grasped: set = field(default_factory=set)   # arms whose fingers close at the current keyframe
     clearance_m: float = 0.0
@@ -129,7 +198,7 @@ class KeyframeNlp:
 
     def variable(self, name: str, size: int, lower, upper, initial) -> ca.SX:
         x = ca.SX.sym(name, size)
-        self.variables.append((name, x, np.broadcast_to(lower, size).astype(float),
+        self.variables.append(Variable(name, x, np.broadcast_to(lower, size).astype(float),
                                np.broadcast_to(upper, size).astype(float),
                                np.broadcast_to(initial, size).astype(float)))
         return x

@@ -1,0 +1,312 @@
+"""The replay's simulation runner: its control loop and step-by-step measurement and judgement.
+
+Each arm tracks its joint reference (:mod:`lgp.sim.replay_reference`) with
+:class:`lgp.sim.control.JointTrackingController`, or its Cartesian impedance controller while it
+twists (:mod:`lgp.sim.replay_twist`); fingers close at most ``grip_speed_m_s``, then press with
+the grip force.
+
+Judgement per step (thresholds in :class:`lgp.sim.replay_report.ReplayLimits`): the fixtured
+object's base moved (> 2 mm or > 2° from where the twist began); a held or grasped object moved
+relative to its hand (> 2 mm or > 2°, from when the grasp closed); the cap did not turn by the
+commanded angle (less than ``turn_fraction`` of it); a joint's torque saturated; an undeclared pair
+of bodies pressed on each other (> ``contact_force_n``); a contact the plan relies on (the base on
+its support, the pads or palm on the cap, the pads on a held object) carried no force at a sample
+of the loaded phase. Contacts are sampled every ``sample_every`` physics steps. A step's failure is
+the earliest of its failures in simulated time (the turn, the lift and saturation count at the
+step's end), so a grasp that slips and then drags the base is named a grasp slip.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from lgp.sim.control import JointTrackingController
+from lgp.sim.replay_reference import _Sampled
+from lgp.sim.replay_report import ContactEvent, MujocoReplayConfig, ReplayFailure, ReplayLimits, StepReport
+from lgp.sim.scene_contacts import pad_geom
+from lgp.sim.scene_records import PlanScene
+
+
+def _angle_rad(R_a: np.ndarray, R_b: np.ndarray) -> float:
+    cos = (np.trace(R_a.T @ R_b) - 1.0) / 2.0
+    return float(math.acos(min(1.0, max(-1.0, cos))))
+
+
+
+@dataclass(eq=False)
+class _Watch:
+    """What one phase measures: slips against references, relied contacts, declared pairs."""
+
+    declared: set = field(default_factory=set)
+    relied: dict = field(default_factory=dict)  # label -> (geom ids a, geom ids b)
+    grasps: list = field(default_factory=list)  # (arm, body id, T_tcp_body at grasp)
+    base: tuple | None = None  # (body id, T_world_body at start)
+    loaded: bool = True
+    base_force_geoms: tuple | None = None
+    hinge_dof: int | None = None
+
+
+@dataclass(eq=False)
+class _StepStats:
+    base_slip_m: float = 0.0
+    base_rotation_rad: float = 0.0
+    grasp_slip_m: float = 0.0
+    grasp_rotation_rad: float = 0.0
+    grasp_worst: str = ""
+    base_forces: list = field(default_factory=list)
+    relied_samples: dict = field(default_factory=dict)  # label -> [samples, missing, missing in a row]
+    contacts: dict = field(default_factory=dict)  # (a, b) -> [max force, first time]
+    steps: int = 0
+    watched_base: bool = False
+    watched_grasp: bool = False
+    twist_torque_nm: float = math.nan
+    first_time_s: dict = field(default_factory=dict)  # criterion -> simulated time first exceeded [s]
+
+
+class _Runner:
+    """The simulation of one plan and its step-by-step measurements."""
+
+    def __init__(self, problem, plan, scene: PlanScene, config: MujocoReplayConfig):
+        self.problem, self.plan, self.scene, self.config = problem, plan, scene, config
+        self.model = scene.model
+        self.data = mujoco.MjData(self.model)
+        self.dt = self.model.opt.timestep
+        self.grip_n = float(scene.physical.get("grip", 50.0))
+        self.joint = {name: JointTrackingController(self.model, arm) for name, arm in scene.arms.items()}
+        self.impedance: dict = {}
+        self.refs = {}
+        self.fingers = {}   # arm -> ("grip", force) | ("open", opening_m)
+        self.held: dict = {}  # arm -> object body id it grips (pick, robot_fixture)
+        self.geom_owner = scene.geom_owner
+        self.geom_id = {self.model.geom(g).name: g for g in range(self.model.ngeom)}
+        self.stats = _StepStats()
+        self.watch = _Watch()
+        self.cap_unlocked = False
+        self.failures: list[ReplayFailure] = []
+        self.done_acts: list = []   # non-move ground actions executed so far
+        self.lift_body = ""
+        self.support = {name: obj.support for name, obj in scene.objects.items()}
+        """Object -> the box it stands on (None while carried)."""
+        self.finger_dofs = {name: self.model.jnt_dofadr[[self.model.joint(f"{name}/panda_finger_joint{i}").id
+                                                         for i in (1, 2)]] for name in scene.arms}
+
+    # ------------------------------------------------------------------ simulation
+    def start(self) -> None:
+        for arm in self.problem.arms:
+            indices = self.scene.arms[arm.name]
+            first = next((seg for seg in self.plan.paths if seg.arm == arm.name), None)
+            q0 = first.waypoints[0] if first is not None else arm.q_home
+            indices.set_q(self.data, q0, float(first.opening_m) if first is not None else 0.04)
+            self.refs[arm.name] = _Sampled.hold(q0)
+            self.fingers[arm.name] = ("open", float(first.opening_m) if first is not None else 0.04)
+        if self.scene.jaws is not None:
+            self.scene.jaws.open(self.data)
+        mujoco.mj_forward(self.model, self.data)
+        self.run(self.config.settle_s)
+
+    def _fingers(self, name: str) -> None:
+        arm = self.scene.arms[name]
+        mode, value = self.fingers[name]
+        qd = self.data.qvel[self.finger_dofs[name]]
+        if mode == "grip":   # positive ctrl closes; closing speed is -qd
+            force = self.config.grip_speed_gain_ns_m * (self.config.grip_speed_m_s + qd)
+            self.data.ctrl[arm.grip_actuator_ids] = np.clip(force, -self.config.open_force_n, value)
+            return
+        q = self.data.qpos[arm.finger_qpos_adr]
+        force = self.config.finger_kp_n_m * (q - value) + self.config.finger_kd_ns_m * qd
+        self.data.ctrl[arm.grip_actuator_ids] = np.clip(force, -self.config.open_force_n, self.config.open_force_n)
+
+    def run(self, duration_s: float, targets=None) -> None:
+        """Step ``duration_s`` [s]; ``targets(k)`` updates impedance targets at control step k."""
+        n = int(round(duration_s / self.dt))
+        every = self.config.sample_every
+        for k in range(n):
+            mujoco.mj_step1(self.model, self.data)
+            if targets is not None:
+                targets(k)
+            for name in self.scene.arms:
+                if name in self.impedance:
+                    self.impedance[name].apply(self.data)
+                else:
+                    self.joint[name].apply(self.data, self.refs[name].at(k))
+                self._fingers(name)
+            mujoco.mj_step2(self.model, self.data)
+            if k % every == every - 1 or k == n - 1:
+                self._sample()
+        self.stats.steps += n
+
+    # ------------------------------------------------------------------ measurement
+    def _T_tcp(self, arm: str) -> np.ndarray:
+        return self.scene.arms[arm].T_world_tcp(self.data)
+
+    def _sample(self) -> None:
+        d, st, w = self.data, self.stats, self.watch
+        if w.base is not None:
+            body, T0 = w.base
+            T = self.scene.T_world_body(d, body)
+            st.base_slip_m = max(st.base_slip_m, float(np.linalg.norm(T[:3, 3] - T0[:3, 3])))
+            st.base_rotation_rad = max(st.base_rotation_rad, _angle_rad(T0[:3, :3], T[:3, :3]))
+            if st.base_slip_m > self.config.limits.slip_m or st.base_rotation_rad > self.config.limits.slip_rad:
+                st.first_time_s.setdefault("base", d.time)
+            st.watched_base = True
+        for arm, body, T_tcp_body0 in w.grasps:
+            T_tcp_body = np.linalg.inv(self._T_tcp(arm)) @ self.scene.T_world_body(d, body)
+            slip = float(np.linalg.norm(T_tcp_body[:3, 3] - T_tcp_body0[:3, 3]))
+            turn = _angle_rad(T_tcp_body0[:3, :3], T_tcp_body[:3, :3])
+            if slip > st.grasp_slip_m or turn > st.grasp_rotation_rad:
+                st.grasp_worst = f"{arm} on {self.model.body(body).name}"
+            st.grasp_slip_m, st.grasp_rotation_rad = max(st.grasp_slip_m, slip), max(st.grasp_rotation_rad, turn)
+            if slip > self.config.limits.slip_m or turn > self.config.limits.slip_rad:
+                st.first_time_s.setdefault("grasp", d.time)
+            st.watched_grasp = True
+        ncon = d.ncon
+        forces = {}
+        if ncon:
+            geoms = d.contact.geom[:ncon]
+            normal = d.efc_force[d.contact.efc_address[:ncon]] if d.nefc else np.zeros(ncon)
+            for (g1, g2), f in zip(geoms, normal, strict=True):
+                forces[(int(g1), int(g2))] = forces.get((int(g1), int(g2)), 0.0) + float(f)
+                a, b = self.geom_owner[g1], self.geom_owner[g2]
+                if a == b or f < self.config.limits.contact_force_n:
+                    continue
+                pair = tuple(sorted((a, b)))
+                if frozenset(pair) in w.declared:
+                    continue
+                bodies = tuple(sorted((self._body_name(g1), self._body_name(g2))))
+                entry = st.contacts.setdefault(bodies, [0.0, d.time])
+                entry[0] = max(entry[0], float(f))
+        if w.loaded:
+            for label, (ga, gb) in w.relied.items():
+                total = sum(f for (g1, g2), f in forces.items()
+                            if (g1 in ga and g2 in gb) or (g1 in gb and g2 in ga))
+                entry = st.relied_samples.setdefault(label, [0, 0, 0])   # samples, missing, missing in a row
+                entry[0] += 1
+                entry[1] += total <= 0.0
+                entry[2] = entry[2] + 1 if total <= 0.0 else 0
+                if entry[2] >= self.config.limits.separated_samples:
+                    st.first_time_s.setdefault(f"separated:{label}", d.time)
+            if w.hinge_dof is not None and d.nefc:
+                rows = (d.efc_type[:d.nefc] == mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF) & (
+                    d.efc_id[:d.nefc] == w.hinge_dof)
+                torque = abs(float(d.efc_force[:d.nefc][rows].sum()))
+                st.twist_torque_nm = torque if math.isnan(st.twist_torque_nm) else max(st.twist_torque_nm, torque)
+            if w.base_force_geoms is not None:
+                ga, gb = w.base_force_geoms
+                st.base_forces.append(sum(f for (g1, g2), f in forces.items()
+                                          if (g1 in ga and g2 in gb) or (g1 in gb and g2 in ga)))
+
+    def begin_step(self) -> None:
+        self.stats = _StepStats()
+        self.watch = _Watch(declared=self._standing_declared())
+        for ctrl in self.joint.values():
+            ctrl.reset()
+        self._grasp_watch()
+
+    def _standing_declared(self) -> set:
+        out = {frozenset((name, support)) for name, support in self.support.items() if support is not None}
+        for arm, body in self.held.items():
+            out.add(frozenset((arm, self._object_of(body))))
+        return out
+
+    def resting_pairs(self, body_id: int) -> set:
+        """Pairs of the object of ``body_id`` with every body or box it touches now (what it rests
+        on, as an arm grasps it to lift it off)."""
+        mine = self.body_geoms(body_id)
+        return {frozenset((self.geom_owner[g1], self.geom_owner[g2]))
+                for g1, g2 in self.data.contact.geom[:self.data.ncon] if (g1 in mine) != (g2 in mine)}
+
+    def _body_name(self, geom: int) -> str:
+        """The geom's body, or the geom itself on the world body (table, mat, vise parts)."""
+        body = self.model.geom_bodyid[geom]
+        return self.model.geom(geom).name if body == 0 else self.model.body(body).name
+
+    def body_geoms(self, body_id: int) -> set:
+        """Geom ids of one body."""
+        return {g for g in range(self.model.ngeom) if self.model.geom_bodyid[g] == body_id}
+
+    def _object_of(self, body_id: int) -> str:
+        return self.model.body(body_id).name.split("/")[0]
+
+    def _grasp_watch(self) -> None:
+        for arm, body in self.held.items():
+            T = np.linalg.inv(self._T_tcp(arm)) @ self.scene.T_world_body(self.data, body)
+            self.watch.grasps.append((arm, body, T))
+            targets = self.body_geoms(body)
+            for side in ("left", "right"):
+                self.watch.relied[f"{arm} {side} pad on {self.model.body(body).name}"] = (
+                    {self.geom_id[pad_geom(arm, side)]}, targets)
+
+    def end_step(self, step: int, action: str, kind: str, duration_s: float, **numbers) -> StepReport:
+        st, limits = self.stats, self.config.limits
+        sat, peak, err = 0.0, 0.0, 0.0
+        for ctrl in self.joint.values():
+            report = ctrl.report()
+            if report.steps:
+                sat = max(sat, float(report.saturation_fraction.max()))
+                peak = max(peak, float(report.peak_torque_ratio.max()))
+                err = max(err, report.max_error_rad)
+        for ctrl in self.impedance.values():
+            sat = max(sat, float(ctrl.saturation_fraction.max()))
+            peak = max(peak, float(ctrl.peak_torque_ratio.max()))
+        contacts = tuple(ContactEvent(bodies, f, t) for bodies, (f, t) in st.contacts.items())
+        separated = tuple(f"{label} ({missing}/{samples} samples without force)"
+                          for label, (samples, missing, _) in st.relied_samples.items() if missing)
+        report = StepReport(
+            step=step, action=action, kind=kind, duration_s=duration_s, passed=True,
+            base_slip_m=st.base_slip_m if st.watched_base else math.nan,
+            base_rotation_rad=st.base_rotation_rad if st.watched_base else math.nan,
+            grasp_slip_m=st.grasp_slip_m if st.watched_grasp else math.nan,
+            grasp_rotation_rad=st.grasp_rotation_rad if st.watched_grasp else math.nan,
+            base_normal_force_n=float(np.mean(st.base_forces)) if st.base_forces else math.nan,
+            twist_torque_nm=st.twist_torque_nm,
+            max_tracking_error_rad=err, saturation_fraction=sat, peak_torque_ratio=peak,
+            undeclared_contacts=contacts, separated=separated, **numbers)
+        failure = self._judge(report, limits)
+        if failure is None:
+            return report
+        self.failures.append(failure)
+        return _replace(report, passed=False, failure=failure.what)
+
+    def _judge(self, r: StepReport, limits: ReplayLimits) -> ReplayFailure | None:
+        """The step's earliest failure (slips, separations and collisions by the time first seen;
+        the turn, the lift and saturation are judged at the step's end)."""
+        first, w = self.stats.first_time_s, self.watch
+        found: list[tuple[float, ReplayFailure]] = []
+
+        def fail(time_s, what, bodies, **numbers):
+            found.append((time_s, ReplayFailure(r.step, r.action, what, tuple(bodies),
+                                                {**numbers, **({"time_s": time_s} if math.isfinite(time_s) else {})})))
+        if "base" in first:
+            fail(first["base"], "fixtured object slipped", (self.model.body(w.base[0]).name,),
+                 translation_m=r.base_slip_m, rotation_deg=math.degrees(r.base_rotation_rad))
+        if "grasp" in first:
+            fail(first["grasp"], "grasp slipped", self.stats.grasp_worst.split(" on "),
+                 translation_m=r.grasp_slip_m, rotation_deg=math.degrees(r.grasp_rotation_rad))
+        for label, (samples, missing, _) in self.stats.relied_samples.items():
+            if f"separated:{label}" in first:
+                fail(first[f"separated:{label}"], "relied-on contact separated", (label,),
+                     samples_without_force=missing, samples=samples)
+        for c in r.undeclared_contacts:
+            fail(c.first_time_s, "undeclared collision", c.bodies, max_force_n=c.max_force_n)
+        end = math.inf
+        if not math.isnan(r.cap_turn_commanded_rad) and (
+                r.cap_turn_rad * np.sign(r.cap_turn_commanded_rad)
+                < limits.turn_fraction * abs(r.cap_turn_commanded_rad)):
+            part = self.scene.twisted.name
+            fail(end, f"{part.split('/')[-1]} did not turn by the commanded angle", (part,),
+                 turned_deg=math.degrees(r.cap_turn_rad), commanded_deg=math.degrees(r.cap_turn_commanded_rad))
+        if not math.isnan(r.lifted_m) and r.lifted_m < limits.turn_fraction * self.config.lift_m:
+            fail(end, "object not lifted", (self.lift_body,), lifted_m=r.lifted_m, commanded_m=self.config.lift_m)
+        if r.saturation_fraction > limits.saturation_fraction:
+            fail(end, "joint torque saturated", (), saturation_fraction=r.saturation_fraction,
+                 peak_torque_ratio=r.peak_torque_ratio)
+        return min(found, key=lambda item: item[0])[1] if found else None
+
+
+def _replace(report: StepReport, **changes) -> StepReport:
+    return dataclasses.replace(report, **changes)
