@@ -16,6 +16,7 @@ from lgp.errors import ModelError
 from lgp.planner import PlannerConfig, solve
 from lgp.sim.plan_replay import ENGINE, MujocoReplay, StepReport, plan_physical, replay_plan_mujoco
 from lgp.sim.plan_scene import build_plan_scene
+from lgp.tolerances import TOLERANCES
 from problems import bottle
 from robots.panda import example_robot_data_share, panda_urdf_path
 
@@ -49,8 +50,8 @@ def test_gt_sf_mat_plan_passes(mat_case):
     assert [s.action for s in report.steps] == [s.action for s in plan.steps]
     assert all(s.passed and not s.failure for s in report.steps)
     twist = _twist_step(report)
-    assert twist.base_slip_m < 0.002 and twist.base_rotation_rad < math.radians(2.0)
-    assert twist.grasp_slip_m < 0.002
+    assert twist.base_slip_m < TOLERANCES.slip_m and twist.base_rotation_rad < TOLERANCES.slip_rad
+    assert twist.grasp_slip_m < TOLERANCES.slip_m
     assert twist.cap_turn_rad >= 0.8 * twist.cap_turn_commanded_rad > 0
     # the push reached the base as planned; the cap passed on the planned twist
     assert twist.base_normal_force_n == pytest.approx(twist.planned_base_normal_force_n, rel=0.1)
@@ -115,7 +116,7 @@ def test_a_weak_grip_slips_the_grasp(mat_case):
     assert report.first_failure is not None
     assert report.first_failure.what == "grasp slipped"
     assert report.first_failure.bodies == ("arm0", "bottle/cap")
-    assert report.first_failure.numbers["translation_m"] > 0.002
+    assert report.first_failure.numbers["translation_m"] > TOLERANCES.slip_m
 
 
 def test_missing_physical_value_and_missing_paths_raise(mat_case):
@@ -158,7 +159,7 @@ def test_two_arm_robot_fixture_plan_passes():
     report = _replay(problem, plan)
     assert report.passed, report.first_failure
     twist = _twist_step(report)
-    assert twist.base_slip_m < 0.002 and twist.grasp_slip_m < 0.002
+    assert twist.base_slip_m < TOLERANCES.slip_m and twist.grasp_slip_m < TOLERANCES.slip_m
 
 
 def test_finger_twist_plan_passes():
@@ -203,7 +204,7 @@ def test_nut_finger_twist_on_a_weighted_beam_passes(nut_weight_case):
     twist = _twist_step(report)
     assert twist.cap_turn_rad >= 0.8 * twist.cap_turn_commanded_rad > 0
     assert twist.twist_torque_nm == pytest.approx(0.5, rel=0.05)
-    assert twist.base_rotation_rad < math.radians(2.0)
+    assert twist.base_rotation_rad < TOLERANCES.slip_rad
 
 
 @pytest.mark.slow

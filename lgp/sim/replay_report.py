@@ -14,17 +14,18 @@ from dataclasses import dataclass, field
 
 from lgp.errors import ModelError
 from lgp.sim.scene_records import SceneOptions
+from lgp.tolerances import TOLERANCES
 
 
 @dataclass(frozen=True)
 class ReplayLimits:
     """Pass/fail thresholds: slips [m, rad], turn share [-], contact force [N], saturation [-]."""
 
-    slip_m: float = 0.002
-    slip_rad: float = math.radians(2.0)
-    turn_fraction: float = 0.8
+    slip_m: float = TOLERANCES.slip_m
+    slip_rad: float = TOLERANCES.slip_rad
+    turn_fraction: float = TOLERANCES.turn_fraction
     """Share of the commanded cap turn (and of a final lift) the step must reach."""
-    contact_force_n: float = 1.0
+    contact_force_n: float = TOLERANCES.contact_force_n
     """Normal force above which an undeclared contact counts as a collision [N]."""
     separated_samples: int = 3
     """Consecutive samples without force after which a relied-on contact counts as separated
