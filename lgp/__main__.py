@@ -64,6 +64,7 @@ def _add_experiment_commands(sub) -> None:
                        help="predicted Pr[success] against MuJoCo success under the same perturbations")
     p.add_argument("--samples", type=int, default=50, help="perturbed simulations per point")
     p.add_argument("--seed", type=int, default=0, help="seed of the perturbations and the planner")
+    p.add_argument("--workers", type=int, default=2, help="points evaluated in parallel processes (1 to 64)")
     p.add_argument("--out", type=Path, default=Path("results/validate_robustness.csv"))
     p.add_argument("--figure", type=Path, default=Path("results/figures/validate_robustness.png"))
     p.set_defaults(run=_validate_robustness)

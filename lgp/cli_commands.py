@@ -173,7 +173,7 @@ def _validate_robustness(args) -> int:
         print(f"[{len(done)}/{total}] {point.series}, extra {point.extra_force_n:g} N: predicted Pr "
               f"{point.predicted_pr:.2f}, {simulated} ({point.wall_s:.0f} s){' ' + point.note if point.note else ''}",
               flush=True)
-    points = validation.validate(sizes, progress=progress)
+    points = validation.validate(sizes, progress=progress, workers=args.workers)
     experiments.write_table(args.out, validation.rows(points), validation.COLUMNS)
     args.figure.parent.mkdir(parents=True, exist_ok=True)
     validation.plot(points, args.figure)

@@ -68,6 +68,13 @@ def check_number(field: str, value, low: float | None = None, high: float | None
     return float(value)
 
 
+def check_int(field: str, value, low: int, high: int, error: type[LgpError] = ProblemError) -> int:
+    """An int (not a bool, not a float) within [low, high]."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not low <= value <= high:
+        raise error(f"{field} must be an integer in [{low}, {high}], got {value!r}")
+    return int(value)
+
+
 def check_int_choice(field: str, value, choices: tuple[int, ...], error: type[LgpError] = ProblemError) -> int:
     """An int (not a bool, not a float) among ``choices``."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value not in choices:

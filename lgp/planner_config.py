@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from lgp.errors import ConfigError
+from lgp.errors import ConfigError, check_int
 from lgp.problem import Problem
 from lgp.robustness import PerturbationSizes
 from lgp.sim.replay_report import MujocoReplayConfig
@@ -45,11 +45,11 @@ class PlannerConfig:
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if self.max_length is not None:
-            _check_int("max_length", self.max_length, 1, 20)
-        _check_int("seed", self.seed, 0, 2**32 - 1)
-        _check_int("nlp_starts", self.nlp_starts, 1, 100)
-        _check_int("nlp_tries_per_strategy", self.nlp_tries_per_strategy, 1, 1000)
-        _check_int("path_waypoints", self.path_waypoints, 2, 1000)
+            check_int("max_length", self.max_length, 1, 20, ConfigError)
+        check_int("seed", self.seed, 0, 2**32 - 1, ConfigError)
+        check_int("nlp_starts", self.nlp_starts, 1, 100, ConfigError)
+        check_int("nlp_tries_per_strategy", self.nlp_tries_per_strategy, 1, 1000, ConfigError)
+        check_int("path_waypoints", self.path_waypoints, 2, 1000, ConfigError)
         _check_number("time_budget_s", self.time_budget_s, 0.0, 86400.0, "s", low_open=True)
         _check_number("nlp_time_per_step_s", self.nlp_time_per_step_s, 0.0, 3600.0, "s", low_open=True)
         _check_number("clearance_m", self.clearance_m, 0.0, 0.05, "m")
@@ -70,11 +70,6 @@ class PlannerConfig:
 FIRST_HORIZON = 9
 """Skeleton length [steps] the search covers before it asks whether any longer skeleton can
 pass the force pre-check (uncapped mode first), and mode best's cap without ``max_length``."""
-
-
-def _check_int(name: str, value, low: int, high: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        raise ConfigError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
 
 
 def _check_number(name: str, value, low: float, high: float, unit: str, low_open: bool = False) -> None:

@@ -17,6 +17,7 @@ contact frames' orientation (the simulated contacts are where the geometry puts 
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import logging
 import math
@@ -25,7 +26,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from lgp.errors import LgpError
+from lgp.errors import ConfigError, LgpError, check_int
 from lgp.planner import PlannerConfig, solve
 from lgp.robustness import ParamKind, PerturbationSizes, sample_parameters
 
@@ -125,16 +126,28 @@ def evaluate_point(series: Series, extra_n: float, sizes: PerturbationSizes) -> 
 
 
 def validate(sizes: PerturbationSizes, series: Sequence[Series] = SERIES,
-             progress: Callable[[ValidationPoint], None] | None = None) -> list[ValidationPoint]:
-    """Every point of every series (in order); ``progress`` sees each finished point."""
-    out = []
-    for s in series:
-        for f in s.extra_forces_n:
-            point = evaluate_point(s, f, sizes)
-            out.append(point)
+             progress: Callable[[ValidationPoint], None] | None = None, workers: int = 1) -> list[ValidationPoint]:
+    """Every point of every series, in series order; ``progress`` sees each point as it finishes.
+
+    ``workers`` > 1 evaluates points in that many processes (each point is seeded by ``sizes``
+    alone, so the points are the same as with one worker)."""
+    check_int("workers", workers, 1, 64, ConfigError)
+    tasks = [(s, f) for s in series for f in s.extra_forces_n]
+    if workers == 1:
+        out = []
+        for s, f in tasks:
+            out.append(evaluate_point(s, f, sizes))
             if progress is not None:
-                progress(point)
-    return out
+                progress(out[-1])
+        return out
+    with concurrent.futures.ProcessPoolExecutor(workers) as pool:
+        futures = {pool.submit(evaluate_point, s, f, sizes): k for k, (s, f) in enumerate(tasks)}
+        points: dict[int, ValidationPoint] = {}
+        for future in concurrent.futures.as_completed(futures):
+            points[futures[future]] = future.result()
+            if progress is not None:
+                progress(points[futures[future]])
+    return [points[k] for k in range(len(tasks))]
 
 
 def spearman(points: Sequence[ValidationPoint]) -> float:

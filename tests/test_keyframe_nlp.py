@@ -34,7 +34,7 @@ def high_mu():
 def test_build_is_inspectable_without_ipopt(high_mu):
     problem, functions = high_mu
     sk = _first_skeleton(problem, "GT+SF(T)")
-    nlp = keyframes.build(problem, sk, functions, {1: {"f_extra": 20.0}})
+    nlp = keyframes.build(problem, sk, functions, {1: {bottle.EXTRA_FORCE: 20.0}})
     text = nlp.describe()
     assert "step 1 grasp_twist(arm0, bottle, table): hand on cap position" in text
     assert "joint torques arm0 margin" in text
@@ -48,7 +48,7 @@ def test_build_is_inspectable_without_ipopt(high_mu):
 def test_feasible_skeleton_solves_and_pinocchio_agrees(high_mu):
     problem, functions = high_mu
     sk = _first_skeleton(problem, "GT+SF(T)")
-    nlp = keyframes.build(problem, sk, functions, {1: {"f_extra": 20.0}})
+    nlp = keyframes.build(problem, sk, functions, {1: {bottle.EXTRA_FORCE: 20.0}})
     sol = keyframes.solve(nlp, starts=2)
     assert sol.success, sol.violations[:3]
     arm = problem.arms[0]
@@ -93,10 +93,10 @@ def test_free_extra_force_and_surrogate_cost(high_mu):
 
     problem, functions = high_mu
     sk = _first_skeleton(problem, "GT+SF(T)")
-    plain = keyframes.build(problem, sk, functions, {1: {"f_extra": 20.0}})
+    plain = keyframes.build(problem, sk, functions, {1: {bottle.EXTRA_FORCE: 20.0}})
     assert "f_extra_s1" in [name for name, *_ in plain.variables]       # a variable, started at 20 N
     label = "fixture table: bottle base on table"
-    robust = keyframes.build(problem, sk, functions, {1: {"f_extra": 20.0}}, {1: {label: 0.1}})
+    robust = keyframes.build(problem, sk, functions, {1: {bottle.EXTRA_FORCE: 20.0}}, {1: {label: 0.1}})
     _, _, x0 = plain.bounds()
     cost = lambda nlp: float(ca.Function("c", [nlp.x()], [nlp.cost])(x0))  # noqa: E731
     # the base margin at 20 N extra push, in closed form: 1 - (t_z / (0.6 r mu N))^2
@@ -112,7 +112,7 @@ def test_verification_recomputes_margins_with_pinocchio(high_mu):
 
     problem, functions = high_mu
     sk = _first_skeleton(problem, "GT+SF(T)")
-    choices = {1: {"f_extra": 20.0}}
+    choices = {1: {bottle.EXTRA_FORCE: 20.0}}
     nlp = keyframes.build(problem, sk, functions, choices)
     sol = keyframes.solve(nlp, starts=2)
     step_inputs = score(problem, sk, nlp, sol, choices, PlannerConfig()).step_inputs

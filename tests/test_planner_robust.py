@@ -79,5 +79,5 @@ def test_robust_nlp_minimises_the_surrogate_from_the_grid_choice(kw):
     (key, grid_value), = ref.seed_params.items()
     assert abs(ref.params[key] - grid_value) > 1e-6          # the NLP moved the force parameter
     assert result.cost == pytest.approx(min(ref.cost, ref.seed_cost))
-    assert result.steps[int(key.rsplit("_s", 1)[1])].params["f_extra"] == pytest.approx(
+    assert result.steps[int(key.rsplit("_s", 1)[1])].params[bottle.EXTRA_FORCE] == pytest.approx(
         ref.params[key] if ref.kept == "refined" else grid_value)

@@ -28,3 +28,17 @@ def test_a_brittle_table_point_predicts_and_simulates_a_middle_rate():
     assert point.samples == 8 and 0.2 < point.predicted_pr < 0.95
     assert 0.0 < point.simulated_success < 1.0
     assert set(point.failures) <= {"fixtured object slipped", "grasp slipped"}
+
+
+@pytest.mark.slow
+def test_parallel_points_are_the_sequential_points_in_order():
+    """Two worker processes give the same points, in series order, as one (each point is seeded
+    by the perturbation sizes alone)."""
+    series = (validation.Series("GT on table mu 0.6", {"table_mu": 0.6}, "GT", (8.0, 14.0)),)
+    sizes = PerturbationSizes(samples=2)
+    seen = []
+    parallel = validation.validate(sizes, series, progress=seen.append, workers=2)
+    sequential = validation.validate(sizes, series, workers=1)
+    strip = [(p.extra_force_n, p.predicted_pr, p.simulated_success, p.failures) for p in sequential]
+    assert [(p.extra_force_n, p.predicted_pr, p.simulated_success, p.failures) for p in parallel] == strip
+    assert sorted(p.extra_force_n for p in seen) == [8.0, 14.0]
