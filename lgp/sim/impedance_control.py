@@ -68,6 +68,8 @@ class CartesianImpedanceController:
         self._kp = np.array([self.kp_translation] * 3 + [self.kp_rotation] * 3)
         self._kd = damping_from_stiffness(self._kp)
         self._jac = np.zeros((6, self.model.nv))
+        self._damping = PINV_DAMPING * np.eye(6)
+        self._eye_nv = np.eye(len(self.arm.dof_adr))
 
     def set_target(self, T_world_target: np.ndarray) -> None:
         self.T_world_target = np.asarray(T_world_target, dtype=float).copy()
@@ -88,8 +90,8 @@ class CartesianImpedanceController:
         wrench = self._kp * self.pose_error(data) - self._kd * (J @ qd)
         tau = data.qfrc_bias[dofs] + J.T @ wrench
         if self.q_rest is not None:
-            J_pinv = J.T @ np.linalg.inv(J @ J.T + PINV_DAMPING * np.eye(6))
-            null = np.eye(7) - J.T @ J_pinv.T
+            J_pinv_T = np.linalg.solve(J @ J.T + self._damping, J)   # (J Jᵀ + λ I)⁻¹ J
+            null = self._eye_nv - J.T @ J_pinv_T
             tau += null @ (NULL_KP_NM_RAD * (self.q_rest - data.qpos[self.arm.qpos_adr]) - NULL_KD_NMS_RAD * qd)
         limit = self.arm.effort_limits_nm
         self._steps += 1

@@ -83,6 +83,8 @@ class _Runner:
         self.fingers = {}   # arm -> ("grip", force) | ("open", opening_m)
         self.held: dict = {}  # arm -> object body id it grips (pick, robot_fixture)
         self.geom_owner = scene.geom_owner
+        names = sorted(set(scene.geom_owner))
+        self._owner_code = np.array([names.index(o) for o in scene.geom_owner], dtype=int)
         self.geom_id = {self.model.geom(g).name: g for g in range(self.model.ngeom)}
         self.stats = _StepStats()
         self.watch = _Watch()
@@ -165,15 +167,15 @@ class _Runner:
                 st.first_time_s.setdefault("grasp", d.time)
             st.watched_grasp = True
         ncon = d.ncon
-        forces = {}
+        geoms = d.contact.geom[:ncon]
+        normal = d.efc_force[d.contact.efc_address[:ncon]] if ncon and d.nefc else np.zeros(ncon)
+        contacts = list(zip(geoms[:, 0].tolist(), geoms[:, 1].tolist(), normal.tolist(), strict=True))
         if ncon:
-            geoms = d.contact.geom[:ncon]
-            normal = d.efc_force[d.contact.efc_address[:ncon]] if d.nefc else np.zeros(ncon)
-            for (g1, g2), f in zip(geoms, normal, strict=True):
-                forces[(int(g1), int(g2))] = forces.get((int(g1), int(g2)), 0.0) + float(f)
+            owners = self._owner_code[geoms]
+            pressing = (owners[:, 0] != owners[:, 1]) & (normal >= self.config.limits.contact_force_n)
+            for k in np.flatnonzero(pressing):   # contacts between different owners that press
+                g1, g2, f = geoms[k, 0], geoms[k, 1], normal[k]
                 a, b = self.geom_owner[g1], self.geom_owner[g2]
-                if a == b or f < self.config.limits.contact_force_n:
-                    continue
                 pair = tuple(sorted((a, b)))
                 if frozenset(pair) in w.declared:
                     continue
@@ -182,8 +184,7 @@ class _Runner:
                 entry[0] = max(entry[0], float(f))
         if w.loaded:
             for label, (ga, gb) in w.relied.items():
-                total = sum(f for (g1, g2), f in forces.items()
-                            if (g1 in ga and g2 in gb) or (g1 in gb and g2 in ga))
+                total = _between(contacts, ga, gb)
                 entry = st.relied_samples.setdefault(label, [0, 0, 0])   # samples, missing, missing in a row
                 entry[0] += 1
                 entry[1] += total <= 0.0
@@ -196,9 +197,7 @@ class _Runner:
                 torque = abs(float(d.efc_force[:d.nefc][rows].sum()))
                 st.twist_torque_nm = torque if math.isnan(st.twist_torque_nm) else max(st.twist_torque_nm, torque)
             if w.base_force_geoms is not None:
-                ga, gb = w.base_force_geoms
-                st.base_forces.append(sum(f for (g1, g2), f in forces.items()
-                                          if (g1 in ga and g2 in gb) or (g1 in gb and g2 in ga)))
+                st.base_forces.append(_between(contacts, *w.base_force_geoms))
 
     def begin_step(self) -> None:
         self.stats = _StepStats()
@@ -310,3 +309,9 @@ class _Runner:
 
 def _replace(report: StepReport, **changes) -> StepReport:
     return dataclasses.replace(report, **changes)
+
+
+def _between(contacts: list, ga, gb) -> float:
+    """Total normal force [N] of the ``contacts`` ((geom, geom, force) triples) between a geom of
+    ``ga`` and one of ``gb`` (either order)."""
+    return sum(f for g1, g2, f in contacts if (g1 in ga and g2 in gb) or (g1 in gb and g2 in ga))
