@@ -80,8 +80,9 @@ class ChainInputs:
         return self.arms[name]
 
     def tcp_or_nominal(self, arm: str, T_task_tcp_nominal):
-        """``arm``'s actual tool pose in the task frame, or ``T_task_tcp_nominal`` in the
-        kinematics-free pre-check only (where the grasp is known only up to its nominal)."""
+        """``arm``'s actual tool pose in the task frame, or ``T_task_tcp_nominal`` in
+        kinematics-free evaluations only (the force pre-check, the robust force choice, the
+        surrogate σ, the experiment sweeps: no configuration exists there)."""
         return self.arm(arm).T_task_tcp if self.has_kinematics else T_task_tcp_nominal
 
     def with_choices(self, choices: Mapping[str, object]) -> ChainInputs:
@@ -127,11 +128,12 @@ def nominal_choices(sem) -> dict[str, float]:
 
 
 def random_variables(inputs: ChainInputs, chains, kinds: Mapping[str, str]) -> tuple[dict, dict]:
-    """What the Monte-Carlo perturbs: (nominal values, ``ParamKind``) of the physical parameters
-    that ``kinds`` (``ParamKind`` names) lists, and of every contact joint's frame rotation
-    (FRAME_ANGLE, nominal zero) under ``FRAME_ANGLE_PREFIX`` + label. Pass a sample of them to
-    :func:`with_sample`."""
-    nominal = {k: inputs.physical[k] for k in kinds if k in inputs.physical}
+    """What the Monte-Carlo perturbs: (nominal values, ``ParamKind``) of every input that ``kinds``
+    (``ParamKind`` names) lists, at its value in ``inputs`` (a choice where the action chose it,
+    e.g. the nut's weight position, else the physical parameter), and of every contact joint's
+    frame rotation (FRAME_ANGLE, nominal zero) under ``FRAME_ANGLE_PREFIX`` + label. A kinds name
+    the inputs lack is an error. Pass a sample of them to :func:`with_sample`."""
+    nominal = {k: inputs.param(k) for k in kinds}
     resolved = {k: ParamKind[kinds[k]] for k in nominal}
     for chain in chains:
         for joint in chain.joints:
@@ -141,24 +143,23 @@ def random_variables(inputs: ChainInputs, chains, kinds: Mapping[str, str]) -> t
     return nominal, resolved
 
 
-def with_sample(inputs: ChainInputs, sample: Mapping[str, object]) -> ChainInputs:
-    """``inputs`` with a sample of :func:`random_variables` in place. A batch of n samples (each
-    value with a leading axis of n) also repeats every other value n times along a new leading
-    axis, so each margin has the batch axis even if it depends on nothing perturbed (numpy
-    inputs only); a single sample (the values' own shapes) replaces them as they are."""
-    n = _batch_size(inputs, sample)
+def with_sample(inputs: ChainInputs, sample: Mapping[str, object], n: int | None = None) -> ChainInputs:
+    """``inputs`` with a sample of :func:`random_variables` in place (each value where
+    :func:`random_variables` read it: the choices, else the physical parameters). With ``n``, a
+    batch of n samples (each value with a leading axis of n): every other value is repeated n
+    times along a new leading axis, so each margin has the batch axis even if it depends on
+    nothing perturbed (numpy inputs only). Without, a single sample (the values' own shapes)."""
     batched = inputs if n is None else inputs.mapped(
         lambda v: np.broadcast_to(np.asarray(v, dtype=float), (n,) + np.shape(v)))
-    frames = {k[len(FRAME_ANGLE_PREFIX):]: v for k, v in sample.items() if k.startswith(FRAME_ANGLE_PREFIX)}
-    physical = {k: v for k, v in sample.items() if not k.startswith(FRAME_ANGLE_PREFIX)}
-    return replace(batched, physical={**batched.physical, **physical}, frame_angles=frames)
-
-
-def _batch_size(inputs: ChainInputs, sample: Mapping[str, object]) -> int | None:
-    """n if ``sample`` holds n samples of :func:`random_variables` (one more axis than the
-    nominal values), None for a single sample."""
+    frames, choices, physical = {}, {}, {}
     for key, value in sample.items():
-        nominal_ndim = 1 if key.startswith(FRAME_ANGLE_PREFIX) else np.ndim(inputs.physical[key])
-        if np.ndim(value) > nominal_ndim:
-            return int(np.shape(value)[0])
-    return None
+        if key.startswith(FRAME_ANGLE_PREFIX):
+            frames[key[len(FRAME_ANGLE_PREFIX):]] = value
+        elif key in inputs.choices:
+            choices[key] = value
+        elif key in inputs.physical:
+            physical[key] = value
+        else:
+            raise ProblemError(f"sample names {key!r}, which is neither a choice nor a physical parameter")
+    return replace(batched, choices={**batched.choices, **choices}, physical={**batched.physical, **physical},
+                   frame_angles=frames)

@@ -89,7 +89,7 @@ def _monte_carlo(sem, inputs: ChainInputs, config: PlannerConfig, with_kinematic
     """Monte-Carlo estimate of one forceful action at ``inputs`` (``step`` selects its
     independent stream)."""
     def margin_fn(sample):
-        sampled, out = with_sample(inputs, sample), {}
+        sampled, out = with_sample(inputs, sample, config.perturbations.samples), {}
         for chain in sem.chains:
             out.update(chain.margins(sampled, with_kinematics=with_kinematics))
         return out
@@ -158,15 +158,11 @@ def _evaluated(inputs: ChainInputs, x, x_value) -> ChainInputs:
     (columns become 1-D arrays or scalars, matrices stay 2-D)."""
     import casadi as ca
 
-    symbolic = [v for v in inputs.leaves() if isinstance(v, ca.SX | ca.MX)]
-    evaluated = ca.Function("chain_inputs", [x], symbolic)(x_value) if symbolic else []
-    if len(symbolic) == 1:
-        evaluated = [evaluated]
-    table = {id(e): np.array(v) for e, v in zip(symbolic, evaluated, strict=True)}
+    value_of = keyframes.evaluator(x, x_value, inputs.leaves())
 
     def numeric(v):
-        if id(v) in table:
-            v = table[id(v)]
+        if isinstance(v, ca.SX | ca.MX):
+            v = value_of(v)
             return v.squeeze() if v.shape[1] == 1 else v
         return np.array(v) if isinstance(v, ca.DM) else v
     return inputs.mapped(numeric)

@@ -21,12 +21,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-import casadi as ca
 import numpy as np
 import pinocchio as pin
 
 from lgp.chain_inputs import ArmKinematics
 from lgp.mechanics.beam import G_STANDARD
+from lgp.nlp.keyframes.nlp import evaluator
 from lgp.nlp.paths import arm_timeline
 from lgp.tolerances import TOLERANCES
 from lgp.verify_motion import MotionCheck, check_plan
@@ -51,16 +51,6 @@ def _tcp_pinocchio(arm, q) -> np.ndarray:
     pin.forwardKinematics(arm.model, data, np.asarray(q, dtype=float))
     pin.updateFramePlacements(arm.model, data)
     return data.oMf[arm.model.getFrameId(arm.tcp_frame)].homogeneous
-
-
-def _evaluator(x, x_value, exprs):
-    """expr -> its value at ``x_value``: every expression evaluated by one CasADi Function."""
-    symbolic = [e for e in exprs if isinstance(e, ca.SX | ca.MX)]
-    values = ca.Function("verify_values", [x], symbolic)(x_value) if symbolic else []
-    if len(symbolic) == 1:
-        values = [values]
-    table = {id(e): np.array(val) for e, val in zip(symbolic, values, strict=True)}
-    return lambda expr: table[id(expr)] if id(expr) in table else np.array(ca.DM(expr))
 
 
 def _within_limits(model, q, slack: float = 1e-9) -> bool:
@@ -135,7 +125,7 @@ def verify(problem, nlp, solution, step_inputs: dict, paths=(), clearance_m: flo
     x = nlp.x()
     at_step = dict(enumerate(arm_timeline(problem, nlp.skeleton, solution.configurations)))
 
-    numeric = _evaluator(x, solution.x, [t[3] for t in nlp.gripper_targets]
+    numeric = evaluator(x, solution.x, [t[3] for t in nlp.gripper_targets]
                          + [e[4] for e in nlp.object_events] + [t[4] for t in nlp.object_targets]
                          + list(nlp.task_frames.values()))
 

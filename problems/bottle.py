@@ -170,9 +170,9 @@ def _tcp_in_lid(kind: str, p: BottleParams, arm: str = ""):
 
 
 def _actual_tcp(arm: str, nominal):
-    """inputs -> the arm's actual T_task_tcp; ``nominal`` in the kinematics-free pre-check only
-    (the grasped bodies are symmetric about the lid axis, so its margins do not depend on the
-    grasp angle)."""
+    """inputs -> the arm's actual T_task_tcp; ``nominal`` in kinematics-free evaluations only
+    (``ChainInputs.tcp_or_nominal``; the grasped bodies are symmetric about the lid axis, so their
+    margins do not depend on the grasp angle)."""
     return lambda inputs: inputs.tcp_or_nominal(arm, nominal)
 
 

@@ -338,7 +338,7 @@ def _cost(chains, inputs: ChainInputs, kinds: Mapping[str, str], sizes: Perturba
     """Monte-Carlo estimate over the chains' kinematics-free joints (no robot joint torques);
     as in the planner, every contact's frame is uncertain too."""
     def margin_fn(sample):
-        sampled, out = with_sample(inputs, sample), {}
+        sampled, out = with_sample(inputs, sample, sizes.samples), {}
         for chain in chains:
             out.update(chain.margins(sampled, with_kinematics=False))
         return out

@@ -1,10 +1,11 @@
 """A toy third domain: slide a switch on the table with the fingertips.
 
 The closed fingertips press down on the switch's top with a chosen force ``f_down`` [N] and
-push it sideways with ``f_slide`` [N] (world +x). Stable iff the fingertips do not slip
-(``f_slide <= μ_finger f_down``) and the switch's base does not slide on the table: by friction
-alone (fixture SF, ``f_slide <= μ_table (m g + f_down)``) or with a second arm pressing it down
-by ``f_hold`` [N] (fixture PF, a pushed fixture: ``f_slide <= μ_table (m g + f_down + f_hold)``).
+push it sideways with ``f_slide`` [N] (world +x), ``y`` = ``hand_offset_m`` off its axis. Stable
+iff the fingertips do not slip (``f_slide <= μ_finger f_down``) and the base does not slide on
+the table under the push and its moment ``y f_slide`` about the axis (limit surface, k = 0.6 r):
+``(f_slide / μN)² + (y f_slide / (0.6 r μN))² <= 1`` with N = m g + f_down by friction alone
+(fixture SF) or N = m g + f_down + f_hold with a second arm pressing down (fixture PF).
 Frames: the task frame is the switch's top centre, world-aligned; contact frames point into the
 pressed body. Built only from ``lgp``'s public records and ``problems.common``.
 """

@@ -95,7 +95,7 @@ def test_frame_angle_turns_the_joint_frame_as_a_rotated_frame_would():
     assert not np.allclose(out["pad"], chain.joint_wrenches(nominal)["pad"])   # the perturbation acts
     assert set(random_variables(nominal, [chain], {})[0]) == {FRAME_ANGLE_PREFIX + "pad"}
     sample = {FRAME_ANGLE_PREFIX + "pad": np.stack([angles, np.zeros(3)])}
-    batch = chain.joint_wrenches(with_sample(nominal, sample))["pad"]
+    batch = chain.joint_wrenches(with_sample(nominal, sample, 2))["pad"]
     np.testing.assert_allclose(batch[0], out["pad"], atol=1e-12)
     np.testing.assert_allclose(batch[1], chain.joint_wrenches(nominal)["pad"], atol=1e-12)
 
@@ -118,3 +118,19 @@ def test_a_missing_chain_input_is_an_error_naming_it():
     sem = ActionSemantics(params=(ContinuousParam("f_extra", 0.0, 1.0, 0.0, "N"),), physical=PHYSICAL)
     with pytest.raises(ProblemError, match=r"\['f_extra'\]"):
         chain_inputs(sem, {})
+
+
+def test_a_perturbed_input_the_action_chose_is_perturbed_about_the_choice():
+    """The nut's weight position is a physical parameter and the twist's choice: the Monte-Carlo
+    perturbs the chosen value (the planner's samples; not the physical midpoint)."""
+    from lgp import robustness
+
+    inputs = ChainInputs({"x": 0.0, "mu": 0.5}, {"x": 0.3})
+    nominal, kinds = random_variables(inputs, [], {"x": "WEIGHT_POSITION"})
+    assert nominal == {"x": 0.3} and kinds == {"x": robustness.ParamKind.WEIGHT_POSITION}
+    sample = robustness.sample_parameters(nominal, kinds, robustness.PerturbationSizes(samples=50))
+    sampled = with_sample(inputs, sample, 50)
+    assert np.std(sampled.param("x")) > 0.0 and abs(np.mean(sampled.param("x")) - 0.3) < 0.05
+    assert sampled.param("mu").shape == (50,)   # the rest repeated along the batch axis
+    with pytest.raises(Exception, match="'y'"):
+        random_variables(inputs, [], {"y": "FRICTION"})

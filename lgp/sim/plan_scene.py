@@ -116,7 +116,7 @@ def build_plan_scene(problem, physical: Mapping[str, object], urdf_path: Path | 
     for arm in problem.arms:
         add_panda(spec, robot, arm.name, arm_base_pose(arm, robot), physics, options.panda)
         _stiffen_finger_coupling(spec, arm.name, physics)
-        spec.add_exclude(bodyname1="world", bodyname2=f"{arm.name}/panda_link0")
+        spec.add_exclude(bodyname1="world", bodyname2=f"{arm.name}/{arm.base_link}")
     finger_mu = _physical_float(physical, "finger_mu", "finger–object friction")
     pad_radius = _physical_float(physical, "pad_radius", "finger pad contact radius [m]")
     box_names = tuple(b.name for b in static) + tuple(b.name for b in jaw_boxes)

@@ -160,6 +160,17 @@ class ArmFunctions:
         self.upper = np.asarray(arm.model.upperPositionLimit, dtype=float)
 
 
+def evaluator(x, x_value, exprs):
+    """expr -> its value at ``x_value`` (a numpy array): every CasADi expression of ``exprs`` in
+    the NLP variables ``x`` evaluated by one Function; constants (DM, numpy) pass as arrays."""
+    symbolic = [e for e in exprs if isinstance(e, ca.SX | ca.MX)]
+    values = ca.Function("evaluate", [x], symbolic)(x_value) if symbolic else []
+    if len(symbolic) == 1:
+        values = [values]
+    table = {id(e): np.array(val) for e, val in zip(symbolic, values, strict=True)}
+    return lambda expr: table[id(expr)] if id(expr) in table else np.array(ca.DM(expr))
+
+
 @dataclass(eq=False)
 class KeyframeNlp:
     """An inspectable keyframe NLP (variables, labelled constraints, bounds, initial guess)."""
