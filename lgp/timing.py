@@ -64,6 +64,8 @@ CANDIDATES_PER_INTERVAL = 4
 GRID_TOLERANCE = 0.005
 """Relative excess of a limit at a candidate that makes its grid interval split [-]."""
 MAX_GRID_REFINEMENTS = 4
+CORNER_INTERVALS = 1
+"""Initial grid intervals on each side of a waypoint corner whose candidates all join toppra's first grid."""
 
 
 TORQUE_HEADROOM = 0.9
@@ -206,7 +208,7 @@ def time_path(arm: ArmModel, waypoints, payload: Payload | None = None, limits: 
                           f"N·m at joint {joint + 1} (limit {limits.effort_nm[joint]:.4g} N·m): payload too heavy "
                           "for this path")
     constraints = table.constraints(limits)
-    grid = np.arange(0, len(table.s), CANDIDATES_PER_INTERVAL)
+    grid = _initial_grid(table.s, np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))[:-1])
     for refinement in range(MAX_GRID_REFINEMENTS + 1):
         instance = toppra.algorithm.TOPPRA(constraints, spline.path, gridpoints=table.s[grid], solver_wrapper="seidel")
         _, sd_vec, _ = instance.compute_parameterization(0.0, 0.0)
@@ -225,6 +227,19 @@ def time_path(arm: ArmModel, waypoints, payload: Payload | None = None, limits: 
     t_s, q, qd, qdd = _sample(spline.path, table.s[grid], sd_vec, samples_per_s)
     logger.debug("timed %d waypoints, %d gridpoints: %.3f s", len(points), len(grid), t_s[-1])
     return TimedTrajectory(t_s, q, qd, qdd, float(t_s[-1]))
+
+
+def _initial_grid(s: np.ndarray, corner_s: np.ndarray) -> np.ndarray:
+    """Indices into the candidates ``s`` of toppra's first grid: every ``CANDIDATES_PER_INTERVAL``-th,
+    and every candidate within ``CORNER_INTERVALS`` grid intervals of a waypoint corner ``corner_s``
+    [rad] (where the path bends most, and a coarse grid would exceed a limit between gridpoints)."""
+    coarse = np.arange(0, len(s), CANDIDATES_PER_INTERVAL)
+    if coarse[-1] != len(s) - 1:
+        coarse = np.r_[coarse, len(s) - 1]
+    k = np.searchsorted(s[coarse], corner_s) - 1
+    fine = [np.arange(coarse[max(i - CORNER_INTERVALS, 0)], coarse[min(i + CORNER_INTERVALS + 1, len(coarse) - 1)] + 1)
+            for i in k]
+    return np.union1d(coarse, np.concatenate(fine + [np.zeros(0, dtype=int)])).astype(int)
 
 
 def limit_violations(arm: ArmModel, traj: TimedTrajectory, payload: Payload | None = None,

@@ -184,3 +184,20 @@ def test_bad_settings_name_the_field(arm):
         Payload(1.0, np.zeros(2))
     with pytest.raises(ProblemError, match="payload.inertia_kgm2"):
         Payload(1.0, np.zeros(3), np.array([[1.0, 0.5, 0], [0, 1, 0], [0, 0, 1]]))
+
+
+def test_first_grid_is_fine_around_waypoint_corners():
+    """toppra's first grid: every 4th candidate, and every candidate of the grid intervals next to
+    a waypoint corner (brute force: candidates within one coarse interval of the corner's own)."""
+    from lgp.timing import CANDIDATES_PER_INTERVAL, _initial_grid
+
+    s = np.linspace(0.0, 1.0, 41)
+    grid = _initial_grid(s, np.array([0.5, 0.93]))
+    coarse = set(range(0, 41, CANDIDATES_PER_INTERVAL))
+    spacing = CANDIDATES_PER_INTERVAL * (s[1] - s[0])
+    near = set()
+    for corner in (0.5, 0.93):
+        start = np.floor(corner / spacing - 1e-9) * spacing   # the coarse interval holding the corner
+        near |= {i for i in range(41) if start - spacing - 1e-9 <= s[i] <= start + 2 * spacing + 1e-9}
+    assert set(grid.tolist()) == coarse | near
+    assert list(grid) == sorted(grid) and grid[0] == 0 and grid[-1] == 40
