@@ -31,13 +31,13 @@ from lgp.cli_commands import (
     EXIT_NOT_REPLAYED,
     EXIT_OK,
     EXIT_OUT_OF_TIME,
-    _batch,
-    _plot,
-    _replay,
-    _show,
-    _solve,
-    _sweep,
-    _validate_robustness,
+    cmd_batch,
+    cmd_plot,
+    cmd_replay,
+    cmd_show,
+    cmd_solve,
+    cmd_sweep,
+    cmd_validate_robustness,
 )
 from lgp.cli_summary import FURTHEST
 from lgp.errors import LgpError
@@ -53,13 +53,13 @@ def _add_experiment_commands(sub) -> None:
     p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786); needs dask.distributed")
     p.add_argument("--out", type=Path, help="run table (default: the experiment's out)")
     p.add_argument("--retry-errors", action="store_true", help="rerun keys whose row holds an error")
-    p.set_defaults(run=_batch)
+    p.set_defaults(run=cmd_batch)
     p = sub.add_parser("sweep", help="robustness sweep (paper Fig. 5 as a table)")
     p.add_argument("what", choices=("robustness",))
     p.add_argument("--out", type=Path, default=Path("results/robustness.csv"))
     p.add_argument("--samples", type=int, default=100, help="Monte-Carlo samples per point")
     p.add_argument("--seed", type=int, default=0, help="Monte-Carlo seed")
-    p.set_defaults(run=_sweep)
+    p.set_defaults(run=cmd_sweep)
     p = sub.add_parser("validate-robustness",
                        help="predicted Pr[success] against MuJoCo success under the same perturbations")
     p.add_argument("--samples", type=int, default=50, help="perturbed simulations per point")
@@ -67,20 +67,20 @@ def _add_experiment_commands(sub) -> None:
     p.add_argument("--workers", type=int, default=2, help="points evaluated in parallel processes (1 to 64)")
     p.add_argument("--out", type=Path, default=Path("results/validate_robustness.csv"))
     p.add_argument("--figure", type=Path, default=Path("results/figures/validate_robustness.png"))
-    p.set_defaults(run=_validate_robustness)
+    p.set_defaults(run=cmd_validate_robustness)
     p = sub.add_parser("show", help="write the interactive 3D animation (HTML, offline) of a plan.json")
     p.add_argument("plan", type=Path, help="a plan.json written by solve --out")
     p.add_argument("--out", type=Path, help="HTML file (default: the plan's name with .html)")
-    p.set_defaults(run=_show)
+    p.set_defaults(run=cmd_show)
     p = sub.add_parser("replay", help="simulate a plan.json in MuJoCo from the file alone (exit 0 passed, 3 failed)")
     p.add_argument("plan", type=Path, help="a plan.json written by solve --out")
     p.add_argument("--report", type=Path, help="also write the replay record (the file's replay format) here")
-    p.set_defaults(run=_replay)
+    p.set_defaults(run=cmd_replay)
     p = sub.add_parser("plot", help="figures from the result tables (never runs the planner)")
     p.add_argument("--runs", type=Path, default=Path("results/table1_runs.csv"))
     p.add_argument("--robustness", type=Path, default=Path("results/robustness.csv"))
     p.add_argument("--out", type=Path, default=Path("results/figures"))
-    p.set_defaults(run=_plot)
+    p.set_defaults(run=cmd_plot)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -121,7 +121,7 @@ def main(argv=None) -> int:
     if not args.debug:
         logging.getLogger("distributed").setLevel(logging.CRITICAL)
     try:
-        return _solve(args) if args.command == "solve" else args.run(args)
+        return cmd_solve(args) if args.command == "solve" else args.run(args)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -43,10 +43,10 @@ from lgp.batch_table import (
     BatchSummary,
     Progress,
     RunSpec,
-    _lock,
-    _make_parent,
-    _open_table,
     format_value,
+    lock_table,
+    make_parent,
+    open_table,
     read_table,
 )
 from lgp.errors import ConfigError, LgpError
@@ -216,12 +216,12 @@ def run_batch(specs: Iterable[RunSpec], worker: Callable[[Any], Mapping], path: 
         if spec.key in seen:
             raise ConfigError(f"run key {spec.key} appears twice in the batch")
         seen.add(spec.key)
-    _make_parent(path)
-    lock = _lock(path)
+    make_parent(path)
+    lock = lock_table(path)
     try:
         done = {tuple(row[c] for c in key_columns): row for row in read_table(path, key_columns)}
         todo = [s for s in specs if s.key not in done or (retry_errors and done[s.key].get("error"))]
-        fh, writer = _open_table(path, header)
+        fh, writer = open_table(path, header)
     except BaseException:
         lock.close()
         raise

@@ -159,7 +159,7 @@ def _repair_tail(path: Path) -> None:
         fh.truncate(cut)
 
 
-def _lock(path: Path):
+def lock_table(path: Path):
     """An exclusive lock on the table itself (one batch writes a table at a time); creates it empty."""
     lock = open(path, "a")
     try:
@@ -175,7 +175,7 @@ def _lock(path: Path):
     return lock
 
 
-def _make_parent(path: Path) -> None:
+def make_parent(path: Path) -> None:
     """Create the table's directory; ConfigError if ``path`` is a directory or cannot be made."""
     if path.is_dir():
         raise ConfigError(f"{path}: is a directory; the batch table must be a .csv file path")
@@ -185,7 +185,7 @@ def _make_parent(path: Path) -> None:
         raise ConfigError(f"{path}: cannot create its directory {path.parent}: {exc.strerror or exc}") from exc
 
 
-def _open_table(path: Path, header: list[str]):
+def open_table(path: Path, header: list[str]):
     """Open ``path`` for appending rows under ``header`` (written if the file is new)."""
     if path.exists() and path.stat().st_size > 0:
         _repair_tail(path)

@@ -12,7 +12,7 @@ import signal
 import sys
 from pathlib import Path
 
-from lgp.cli_summary import _replay_summary, _summary
+from lgp.cli_summary import plan_summary, replay_summary
 from lgp.errors import ConfigError
 from lgp.planner import DynamicCheck, PlannerConfig, PlanResult, solve
 
@@ -66,7 +66,7 @@ def _check_flags(args) -> None:
         raise ConfigError(f"--out must be a directory, got the file {args.out}")
 
 
-def _solve(args) -> int:
+def cmd_solve(args) -> int:
     _check_flags(args)
     problem, forbid = _problem(args)
     forbid = forbid | {s.strip() for s in args.forbid.split(",") if s.strip()}
@@ -75,7 +75,7 @@ def _solve(args) -> int:
                            replay=not args.no_replay)
     print(f"planning {problem.name}: {problem.description}", flush=True)
     result = solve(problem, config)
-    print(_summary(result))
+    print(plan_summary(result))
     if args.out is not None:
         written = _write(args.out, problem, result, config)
         print("wrote " + " and ".join(str(p) for p in written))
@@ -100,7 +100,7 @@ def _write(out: Path, problem, result: PlanResult, config: PlannerConfig) -> lis
 
 
 # ----------------------------------------------------------------------------- batch, sweep, plot
-def _batch(args) -> int:
+def cmd_batch(args) -> int:
     from lgp.batch import dask_executor, run_batch
     from problems import experiments
 
@@ -130,7 +130,7 @@ def _batch(args) -> int:
     return 0 if summary.failed == 0 else 1
 
 
-def _sweep(args) -> int:
+def cmd_sweep(args) -> int:
     from lgp.robustness import PerturbationSizes
     from problems import experiments
 
@@ -143,7 +143,7 @@ def _sweep(args) -> int:
     return 0
 
 
-def _plot(args) -> int:
+def cmd_plot(args) -> int:
     from lgp import plots
 
     wrote = []
@@ -158,7 +158,7 @@ def _plot(args) -> int:
     return 0 if wrote else 1
 
 
-def _validate_robustness(args) -> int:
+def cmd_validate_robustness(args) -> int:
     from lgp.robustness import PerturbationSizes
     from problems import experiments, validation
 
@@ -183,7 +183,7 @@ def _validate_robustness(args) -> int:
     return 0
 
 
-def _show(args) -> int:
+def cmd_show(args) -> int:
     from lgp.plan_file import load_plan
     from lgp.viewer import write_plan_html
 
@@ -192,14 +192,14 @@ def _show(args) -> int:
     return 0
 
 
-def _replay(args) -> int:
+def cmd_replay(args) -> int:
     from lgp.plan_file import save_document
     from lgp.plan_reload import differences, replay_plan_file
 
     print(f"replaying {args.plan} in MuJoCo", flush=True)
     report, recorded = replay_plan_file(args.plan)
     check = DynamicCheck.from_replay(report)
-    print(_replay_summary(check))
+    print(replay_summary(check))
     if recorded is None or recorded["status"] == "not_modelled":
         print("the file holds no replay of this plan to compare with")
     else:

@@ -14,7 +14,7 @@ import numpy as np
 from lgp.planner import PlanResult
 
 
-def _summary(result: PlanResult) -> str:
+def plan_summary(result: PlanResult) -> str:
     lines = []
     if result.found:
         lines.append(f"strategy {result.strategy}: {len(result.steps)} steps, cost {result.cost:.3f}, "
@@ -36,7 +36,7 @@ def _summary(result: PlanResult) -> str:
                      f"{result.motion_duration_s:.2f} s of motion in {len(result.trajectories)} moves"
                      + "".join(f"\n  timing failed: {f}" for f in result.timing_failures))
     if result.replay is not None:
-        lines.append(_replay_summary(result.replay))
+        lines.append(replay_summary(result.replay))
     lines.append("times [s]: " + ", ".join(f"{k} {v:.3f}" for k, v in result.times_s.items()))
     lines.append("other strategies:")
     shown = _furthest_records(result)
@@ -66,7 +66,7 @@ def _furthest_records(result: PlanResult) -> list:
     return [record for _, record in best.values()]
 
 
-def _replay_summary(check) -> str:
+def replay_summary(check) -> str:
     if check.status == "not_modelled":
         return f"MuJoCo replay NOT RUN: {check.reason}"
     report = check.report

@@ -171,7 +171,7 @@ def _signed_distance(shape_1, transform_1, shape_2, transform_2, request) -> flo
     return float(coal.distance(shape_1, transform_1, shape_2, transform_2, request, result))
 
 
-def _transform(T: np.ndarray) -> coal.Transform3s:
+def coal_transform(T: np.ndarray) -> coal.Transform3s:
     return coal.Transform3s(np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]))
 
 
@@ -181,10 +181,10 @@ def _obstacle_shapes(boxes: Sequence[Box], cylinders: Sequence[Cylinder]) -> lis
     shapes = []
     for box in boxes:
         sx, sy, sz = (float(v) for v in box.size_m)
-        shapes.append((box.name, coal.Box(sx, sy, sz), _transform(box.T_world_box)))
+        shapes.append((box.name, coal.Box(sx, sy, sz), coal_transform(box.T_world_box)))
     for cylinder in cylinders:
         shapes.append((cylinder.name, coal.Cylinder(float(cylinder.radius_m), float(cylinder.height_m)),
-                       _transform(cylinder.T_world_cylinder)))
+                       coal_transform(cylinder.T_world_cylinder)))
     return shapes
 
 
@@ -197,8 +197,8 @@ def _place_arm(arm: ArmModel, q, use_hulls: bool) -> list[tuple[str, object, obj
     data = arm.model.createData()
     geometry_data = pin.GeometryData(arm.geometry)
     pin.updateGeometryPlacements(arm.model, data, arm.geometry, geometry_data, q)
-    links, shapes = _arm_shapes(arm, use_hulls)
-    return [(link, shape, _transform(geometry_data.oMg[i].homogeneous))
+    links, shapes = arm_shapes(arm, use_hulls)
+    return [(link, shape, coal_transform(geometry_data.oMg[i].homogeneous))
             for i, (link, shape) in enumerate(zip(links, shapes, strict=True))]
 
 
@@ -209,7 +209,7 @@ def _link_name(model: pin.Model, geometry_object: pin.GeometryObject) -> str:
     return _GEOMETRY_SUFFIX.sub("", geometry_object.name)
 
 
-def _arm_shapes(arm: ArmModel, use_hulls: bool) -> tuple[tuple[str, ...], tuple]:
+def arm_shapes(arm: ArmModel, use_hulls: bool) -> tuple[tuple[str, ...], tuple]:
     """Link names and coal shapes of the arm's geometry objects (cached per GeometryModel)."""
     key = (id(arm.geometry), use_hulls)
     count = len(arm.geometry.geometryObjects)

@@ -26,7 +26,7 @@ from lgp import geometry
 from lgp.nlp.paths import dense_samples, numeric_world, reach_bounds_m
 from lgp.tolerances import TOLERANCES
 from lgp.types import Box
-from lgp.verify_collisions import _arm_shapes, _transform
+from lgp.verify_collisions import arm_shapes, coal_transform
 
 NEAR_M = 0.02
 """Pairs whose bounding spheres are farther apart than this [m] are not measured."""
@@ -109,7 +109,7 @@ class _ArmPlacer:
         self.arm = arm
         self.data = arm.model.createData()
         self.gdata = pin.GeometryData(arm.geometry)
-        self.links, shapes = _arm_shapes(arm, True)
+        self.links, shapes = arm_shapes(arm, True)
         self.shapes = shapes
         self.bounds = [_bounding(s) for s in shapes]
         self.tcp = arm.model.getFrameId(arm.tcp_frame)
@@ -163,7 +163,7 @@ def _measure(bodies, where, touch, held_by, clearance_m, request, out, support: 
             continue   # an arm's base stands on the support
         resting = all(x.group in ("static", "object") and x.owner not in held_by for x in (a, b))
         result = coal.DistanceResult()
-        d = float(coal.distance(a.shape, _transform(Ta), b.shape, _transform(Tb), request, result))
+        d = float(coal.distance(a.shape, coal_transform(Ta), b.shape, coal_transform(Tb), request, result))
         declared = _declared(a, b, touch, held_by)
         if declared:
             if d < -TOLERANCES.declared_penetration_m:
@@ -247,7 +247,7 @@ def _grasp_gaps(bodies, arm, obj, where, request, failures, finger_links) -> lis
             link = b.name.split(":")[1]
             for t, Tt in targets:
                 result = coal.DistanceResult()
-                d = float(coal.distance(b.shape, _transform(T), t.shape, _transform(Tt), request, result))
+                d = float(coal.distance(b.shape, coal_transform(T), t.shape, coal_transform(Tt), request, result))
                 fingers[link] = min(fingers.get(link, np.inf), d)
     out = []
     for link, gap in sorted(fingers.items()):

@@ -36,8 +36,8 @@ import time
 import warnings
 from pathlib import Path
 
-from lgp.viewer_page import VIEWER_JS, _SceneRecorder
-from lgp.viewer_scene import CAMERA_TARGET_M, CAMERA_WORLD_M, FORCE_SCALE_M_PER_N, MOMENT_SCALE_M_PER_NM, _build
+from lgp.viewer_page import VIEWER_JS, SceneRecorder
+from lgp.viewer_scene import CAMERA_TARGET_M, CAMERA_WORLD_M, FORCE_SCALE_M_PER_N, MOMENT_SCALE_M_PER_NM, build_scene
 from lgp.viewer_timeline import FINGER_RAMP_S, FPS, HOLD_S, MAX_FINGER_WIDTH_M, ViewerError
 
 with warnings.catch_warnings():  # meshcat imports its server, which uses a deprecated pyzmq loop
@@ -60,9 +60,9 @@ def plan_html(doc: dict, *, meshes: str = "collision") -> str:
             "fixed": [s["name"] for s in [*problem["boxes"], *problem["cylinders"]]],
             "legend": (f"wrench at the TCP: force red ({FORCE_SCALE_M_PER_N * 100:g} cm per N), "
                        f"moment blue, two heads ({MOMENT_SCALE_M_PER_NM * 100:g} cm per N·m)")}
-    recorder = _SceneRecorder(title, info)
+    recorder = SceneRecorder(title, info)
     vis = meshcat.Visualizer(window=recorder)
-    segments = _build(vis, doc, meshes)
+    segments = build_scene(vis, doc, meshes)
     info["steps"] = [{"index": s.index, "action": s.action, "t0": s.t0, "t1": s.t1} for s in segments]
     info["duration_s"] = segments[-1].t1 if segments else 0.0
     page = vis.static_html()

@@ -1,6 +1,6 @@
 """The static plan page: an in-process stand-in for meshcat's server window and the HTML it writes.
 
-Meshcat's own ``Visualizer`` and ``Animation`` build the scene; ``_SceneRecorder`` stands in
+Meshcat's own ``Visualizer`` and ``Animation`` build the scene; ``SceneRecorder`` stands in
 for its server window so that ``Visualizer.static_html()`` assembles the page in this process
 (no server, no port, no browser). The page embeds the viewer's JavaScript and every scene
 command, lists the plan's steps (the current one marked) and, with ``#t=2.5`` in its address,
@@ -27,7 +27,7 @@ with warnings.catch_warnings():  # meshcat imports its server, which uses a depr
 VIEWER_JS = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
 
 
-class _SceneRecorder:
+class SceneRecorder:
     """In-process stand-in for meshcat's server window: keeps the scene tree the server keeps
     (same caching and reset rules) and builds the same kind of static page from it."""
 

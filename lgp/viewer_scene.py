@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lgp.viewer_timeline import FPS, ViewerError, _Kinematics, _Segment, _timeline
+from lgp.viewer_timeline import FPS, TimelineSegment, ViewerError, ViewerKinematics, build_timeline
 
 with warnings.catch_warnings():  # meshcat imports its server, which uses a deprecated pyzmq loop
     warnings.simplefilter("ignore", DeprecationWarning)
@@ -114,9 +114,9 @@ def _node(name: str) -> str:
     return name.replace("/", "_").replace(" ", "_")
 
 
-def _build(vis: meshcat.Visualizer, doc: dict, meshes: str) -> list[_Segment]:
-    kin = _Kinematics(doc, meshes)
-    frames, segments = _timeline(doc, kin)
+def build_scene(vis: meshcat.Visualizer, doc: dict, meshes: str) -> list[TimelineSegment]:
+    kin = ViewerKinematics(doc, meshes)
+    frames, segments = build_timeline(doc, kin)
     problem = doc["problem"]
     vis["/Grid"].set_property("visible", False)
     vis["/Axes"].set_property("visible", False)
@@ -157,7 +157,8 @@ def _build(vis: meshcat.Visualizer, doc: dict, meshes: str) -> list[_Segment]:
     return segments
 
 
-def _draw_wrench(vis, animation: Animation, kin: _Kinematics, step: dict, segment: _Segment, end_s: float) -> None:
+def _draw_wrench(vis, animation: Animation, kin: ViewerKinematics, step: dict, segment: TimelineSegment,
+                 end_s: float) -> None:
     """The step's planned wrench at its arm's TCP, shown during the step only (the plan ends at
     ``end_s`` [s])."""
     controller = step["controller"]

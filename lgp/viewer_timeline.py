@@ -4,7 +4,7 @@ A move plays its timed trajectory (``trajectory.t_s``, ``q_rad``), any other ste
 keyframe for ``HOLD_S`` (a forceful one for its ``controller.duration_s``) while the fingers
 close or open and changed object poses are interpolated; during a move an object whose pose
 changes is carried rigidly by the moving arm's TCP. The arms' link and TCP poses come from
-Pinocchio's forward kinematics of the example-robot-data Panda URDF (``_Kinematics``), placed
+Pinocchio's forward kinematics of the example-robot-data Panda URDF (``ViewerKinematics``), placed
 from each arm's ``T_world_base``. A document the viewer cannot draw raises ``ViewerError``.
 """
 
@@ -61,7 +61,7 @@ class _Arm:
     q_home: np.ndarray
 
 
-class _Kinematics:
+class ViewerKinematics:
     """World poses of every geometry object and of the TCP of each arm."""
 
     def __init__(self, doc: dict, meshes: str):
@@ -113,7 +113,7 @@ class _Frame:
 
 
 @dataclass
-class _Segment:
+class TimelineSegment:
     """One step on the timeline: [t0, t1) [s]."""
 
     index: int
@@ -174,7 +174,7 @@ def _grasp_width(doc: dict, poses: dict, T_tcp: np.ndarray) -> float:
     return min(max(width, 0.0), MAX_FINGER_WIDTH_M)
 
 
-def _timeline(doc: dict, kin: _Kinematics) -> tuple[list[_Frame], list[_Segment]]:
+def build_timeline(doc: dict, kin: ViewerKinematics) -> tuple[list[_Frame], list[TimelineSegment]]:
     """Sample the plan: moves along their trajectories, other steps as holds of their keyframe."""
     q = {name: arm.q_home.copy() for name, arm in kin.arms.items()}
     width = dict.fromkeys(kin.arms, MAX_FINGER_WIDTH_M)
@@ -229,6 +229,6 @@ def _timeline(doc: dict, kin: _Kinematics) -> tuple[list[_Frame], list[_Segment]
                     poses[k] = _blend(start_poses[k], after[k], _fraction(s, duration))
                 frames.append(_Frame(t0 + s, dict(q), dict(width), dict(poses)))
         poses.update({k: v for k, v in after.items() if k in poses})
-        segments.append(_Segment(step["index"], step["action"], t0, t0 + duration))
+        segments.append(TimelineSegment(step["index"], step["action"], t0, t0 + duration))
         t0 += duration
     return frames, segments

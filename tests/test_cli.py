@@ -42,7 +42,7 @@ def test_infeasible_problem_exits_1_with_reasons(capsys):
 def test_the_summary_shows_the_skeleton_of_each_strategy_that_got_furthest():
     """A strategy pruned twice and then rejected by its replay is summarised by the replay's
     reason (the first record alone said "pruned")."""
-    from lgp.cli_summary import _summary
+    from lgp.cli_summary import plan_summary
     from lgp.planner import PlanResult, SkeletonRecord
 
     records = (SkeletonRecord("SP+WF", ("a",), "pruned", "weight0 slips"),
@@ -50,7 +50,7 @@ def test_the_summary_shows_the_skeleton_of_each_strategy_that_got_furthest():
                SkeletonRecord("SP+WF", ("c", "d"), "replay_failed", "the beam slipped"),
                SkeletonRecord("FN+WF", ("e",), "pruned", "the fingers slip"),
                SkeletonRecord("-", (), "skipped", "time budget exhausted"))
-    out = _summary(PlanResult(False, "", (), float("inf"), 0.0, records, {}, "no plan"))
+    out = plan_summary(PlanResult(False, "", (), float("inf"), 0.0, records, {}, "no plan"))
     assert "SP+WF (2 steps): replay_failed: the beam slipped" in out
     assert "weight0 slips" not in out and "FN+WF (1 steps): pruned: the fingers slip" in out
     assert "skipped: time budget exhausted" in out

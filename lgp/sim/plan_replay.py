@@ -30,9 +30,9 @@ from lgp.sim.replay_actions import (
     MOVES,
     PLACES,
     TWISTS,
-    _grasp,
-    _move,
-    _vise,
+    execute_grasp,
+    execute_move,
+    execute_vise,
 )
 from lgp.sim.replay_report import (
     ContactEvent,
@@ -42,8 +42,8 @@ from lgp.sim.replay_report import (
     ReplayLimits,
     StepReport,
 )
-from lgp.sim.replay_runner import _Runner
-from lgp.sim.replay_twist import _twist
+from lgp.sim.replay_runner import Runner
+from lgp.sim.replay_twist import execute_twist
 
 log = logging.getLogger(__name__)
 
@@ -86,7 +86,7 @@ def replay_plan_mujoco(problem, plan, urdf_path: Path | str, package_dir: Path |
     physical = plan_physical(problem, plan)
     physical.update(physical_overrides or {})
     scene = build_plan_scene(problem, physical, urdf_path, package_dir, config.scene)
-    runner = _Runner(problem, plan, scene, config)
+    runner = Runner(problem, plan, scene, config)
     runner.start()
     acts = [_ground(problem, s.action) for s in plan.steps]
     by_step = {seg.step: (seg, traj) for seg, traj in zip(plan.paths, plan.trajectories, strict=True)}
@@ -103,18 +103,18 @@ def replay_plan_mujoco(problem, plan, urdf_path: Path | str, package_dir: Path |
     return MujocoReplay(ENGINE, failure is None, tuple(reports), failure, float(runner.data.time), wall)
 
 
-def _execute(runner: _Runner, i: int, step, act, later, path) -> StepReport:
+def _execute(runner: Runner, i: int, step, act, later, path) -> StepReport:
     name, arm = act.name, act.args[0]
     t0 = runner.data.time
     runner.begin_step()
     if name in MOVES:
-        return _move(runner, i, step, act, later, path, t0)
+        return execute_move(runner, i, step, act, later, path, t0)
     if name in TWISTS:
-        return _twist(runner, i, step, act, t0)
+        return execute_twist(runner, i, step, act, t0)
     if name in ("pick", "robot_fixture"):
-        return _grasp(runner, i, step, act, later, t0)
+        return execute_grasp(runner, i, step, act, later, t0)
     if name == "vise_fixture":
-        return _vise(runner, i, step, act, t0)
+        return execute_vise(runner, i, step, act, t0)
     if name in PLACES:
         runner.watch.declared |= {frozenset((arm, act.args[1])), frozenset((act.args[1], act.args[2]))}
         runner.fingers[arm] = ("open", 0.04)

@@ -46,19 +46,19 @@ from lgp.sim import hinged_part
 from lgp.sim.contact import DEFAULT_PROTRUSION_M, PhysicsOptions
 from lgp.sim.hinged_part import BOLTED, CAP_SHAPE, HingedPart
 from lgp.sim.panda_mjcf import PandaIndices, add_panda
-from lgp.sim.scene_contacts import TOOL, _add_hand_pairs, _add_tool_tips, pad_geom, palm_geom
+from lgp.sim.scene_contacts import TOOL, add_hand_pairs, add_tool_tips, pad_geom, palm_geom
 from lgp.sim.scene_objects import (
     SUPPORT_TOLERANCE_M,
-    _add_shape,
-    _friction_key,
-    _lowest_point_m,
-    _mass,
-    _object_shapes,
-    _physical_float,
-    _quat,
-    _support_contact,
-    _support_of,
-    _volume_m3,
+    add_shape,
+    friction_key,
+    lowest_point_m,
+    object_mass,
+    physical_float,
+    quat_of,
+    scene_object_shapes,
+    support_contact,
+    support_of,
+    volume_m3,
 )
 from lgp.sim.scene_records import DEFAULT_ARMATURE_KGM2, PLAN_PHYSICS, PlanScene, SceneObject, SceneOptions
 from lgp.sim.urdf import read_urdf
@@ -111,41 +111,41 @@ def build_plan_scene(problem, physical: Mapping[str, object], urdf_path: Path | 
     for box in static:
         geom = spec.worldbody.add_geom(name=box.name, type=mujoco.mjtGeom.mjGEOM_BOX,
                                        size=(box.size_m / 2).tolist(), pos=box.T_world_box[:3, 3].tolist(),
-                                       quat=_quat(box.T_world_box[:3, :3]))
+                                       quat=quat_of(box.T_world_box[:3, :3]))
         physics.stiffen(geom)
     for arm in problem.arms:
         add_panda(spec, robot, arm.name, arm_base_pose(arm, robot), physics, options.panda)
         _stiffen_finger_coupling(spec, arm.name, physics)
         spec.add_exclude(bodyname1="world", bodyname2=f"{arm.name}/{arm.base_link}")
-    finger_mu = _physical_float(physical, "finger_mu", "finger–object friction")
-    pad_radius = _physical_float(physical, "pad_radius", "finger pad contact radius [m]")
+    finger_mu = physical_float(physical, "finger_mu", "finger–object friction")
+    pad_radius = physical_float(physical, "pad_radius", "finger pad contact radius [m]")
     box_names = tuple(b.name for b in static) + tuple(b.name for b in jaw_boxes)
     objects_spec, parts = {}, []   # parts: (body name, owner)
     for name, T_world_object in problem.objects.items():
         if name in BOLTED:
             continue
         T_world_object = np.asarray(T_world_object, dtype=float)
-        shapes = _object_shapes(problem, name, T_world_object)
-        mass = _mass(physical, problem, name)
+        shapes = scene_object_shapes(problem, name, T_world_object)
+        mass = object_mass(physical, problem, name)
         own = [s for s in shapes if s.name != CAP_SHAPE]
         cap = [s for s in shapes if s.name == CAP_SHAPE]
-        base_z = min(_lowest_point_m(s) for s in own)
-        support = _support_of(static, T_world_object, base_z)
-        mu_key = _friction_key(physical, name, support.name) if support is not None else None
+        base_z = min(lowest_point_m(s) for s in own)
+        support = support_of(static, T_world_object, base_z)
+        mu_key = friction_key(physical, name, support.name) if support is not None else None
         lift = DEFAULT_PROTRUSION_M if mu_key is not None else 0.0
         T_body = T_world_object.copy()
         T_body[:3, 3] += np.array([0.0, 0.0, lift])
-        body = spec.worldbody.add_body(name=name, pos=T_body[:3, 3].tolist(), quat=_quat(T_body[:3, :3]))
+        body = spec.worldbody.add_body(name=name, pos=T_body[:3, 3].tolist(), quat=quat_of(T_body[:3, :3]))
         body.add_freejoint(name=f"{name}/free")
-        volume = sum(_volume_m3(s) for s in own)
+        volume = sum(volume_m3(s) for s in own)
         geom_names = []
         for shape in own:
             geom_name = f"{name}/{shape.name}" if shape.name != name else name
-            _add_shape(body, geom_name, shape, mass * _volume_m3(shape) / volume, physics)
+            add_shape(body, geom_name, shape, mass * volume_m3(shape) / volume, physics)
             geom_names.append(geom_name)
         contact = None
         if mu_key is not None:
-            contact = _support_contact(spec, body, name, own, support, static, physical, mu_key, base_z, physics)
+            contact = support_contact(spec, body, name, own, support, static, physical, mu_key, base_z, physics)
         objects_spec[name] = (body, tuple(geom_names), support, contact, mass)
         if cap:
             parts.append((hinged_part.add_cap(spec, body, name, cap[0], physical, physics), name))
@@ -167,8 +167,8 @@ def build_plan_scene(problem, physical: Mapping[str, object], urdf_path: Path | 
     if jaw_boxes:
         targets = [g for (_, geoms, _, _, _) in objects_spec.values() for g in geoms]
         jaws = add_vise_jaws(spec, jaw_boxes, targets, finger_mu, pad_radius, physics)
-    _add_hand_pairs(spec, problem, objects_spec, part_geoms, physical, finger_mu, pad_radius, physics)
-    tool_tips = _add_tool_tips(spec, objects_spec, parts, physical, physics)
+    add_hand_pairs(spec, problem, objects_spec, part_geoms, physical, finger_mu, pad_radius, physics)
+    tool_tips = add_tool_tips(spec, objects_spec, parts, physical, physics)
     fitted_names = {}
     for tool, part in FITTED.items():
         if tool in objects_spec and part in part_geoms:

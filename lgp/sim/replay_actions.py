@@ -21,9 +21,9 @@ import numpy as np
 
 from lgp.errors import ModelError
 from lgp.sim.hinged_part import CAP_SHAPE
-from lgp.sim.replay_reference import _Sampled, _Shifted
+from lgp.sim.replay_reference import SampledReference, ShiftedReference
 from lgp.sim.replay_report import StepReport
-from lgp.sim.replay_runner import _Runner
+from lgp.sim.replay_runner import Runner
 
 MOVES = ("move", "move_holding")
 TWISTS = ("grasp_twist", "palm_twist", "finger_twist", "tool_twist", "finger_twist_nut", "spanner_twist")
@@ -36,7 +36,7 @@ APPROACH_SHARE = 0.2
 surface it is set down on next [-]."""
 
 
-def _declare_arm_objects(runner: _Runner, arm: str, acts) -> set:
+def _declare_arm_objects(runner: Runner, arm: str, acts) -> set:
     """The arm, and the object it holds, may touch the objects of its previous and next action
     (retreat and approach, as the path planner allows). Returns the pairs of the held object
     with the surface it is set down on next, which hold only for the approach's end."""
@@ -56,7 +56,7 @@ def _declare_arm_objects(runner: _Runner, arm: str, acts) -> set:
     return surfaces
 
 
-def _move(runner: _Runner, i, step, act, later, path, t0) -> StepReport:
+def execute_move(runner: Runner, i, step, act, later, path, t0) -> StepReport:
     arm = act.args[0]
     if path is None or path[1] is None:
         raise ModelError(f"step {i} {step.action} has no timed trajectory")
@@ -70,12 +70,12 @@ def _move(runner: _Runner, i, step, act, later, path, t0) -> StepReport:
     approach = segment.end_openings_m[1] if segment.end_openings_m[1] is not None else segment.opening_m
     if not holding and runner.fingers[arm][0] == "grip":
         runner.fingers[arm] = ("open", float(retreat))
-        runner.refs[arm] = _Sampled.hold(q_now)
+        runner.refs[arm] = SampledReference.hold(q_now)
         runner.run(config.release_s)
     if np.max(np.abs(q_now - traj.q[0])) > 1e-3:
-        runner.refs[arm] = _Sampled.from_min_jerk(q_now, traj.q[0], config.blend_s, runner.dt)
+        runner.refs[arm] = SampledReference.from_min_jerk(q_now, traj.q[0], config.blend_s, runner.dt)
         runner.run(config.blend_s)
-    sampled = _Sampled.from_trajectory(traj, runner.dt)
+    sampled = SampledReference.from_trajectory(traj, runner.dt)
     runner.refs[arm] = sampled
     duration = traj.duration_s + 0.05
     if holding:   # it leaves what it rests on in the retreat's first APPROACH_SHARE; the surface it is
@@ -87,10 +87,10 @@ def _move(runner: _Runner, i, step, act, later, path, t0) -> StepReport:
         runner.run(retreat_s)
         runner.watch.declared -= resting
         early = (1.0 - APPROACH_SHARE) * traj.duration_s
-        runner.refs[arm] = _Shifted(sampled, int(round(retreat_s / runner.dt)))
+        runner.refs[arm] = ShiftedReference(sampled, int(round(retreat_s / runner.dt)))
         runner.run(early - retreat_s)
         runner.watch.declared |= surfaces
-        runner.refs[arm] = _Shifted(sampled, int(round(early / runner.dt)))
+        runner.refs[arm] = ShiftedReference(sampled, int(round(early / runner.dt)))
         runner.run(duration - early)
         runner.joint[arm].load = None
     else:
@@ -98,26 +98,26 @@ def _move(runner: _Runner, i, step, act, later, path, t0) -> StepReport:
         half = 0.5 * traj.duration_s
         runner.run(half)
         runner.fingers[arm] = ("open", float(approach))
-        runner.refs[arm] = _Shifted(sampled, int(round(half / runner.dt)))
+        runner.refs[arm] = ShiftedReference(sampled, int(round(half / runner.dt)))
         runner.run(duration - half)
-    runner.refs[arm] = _Sampled.hold(traj.q[-1])
+    runner.refs[arm] = SampledReference.hold(traj.q[-1])
     return runner.end_step(i, step.action, "move", runner.data.time - t0)
 
 
 
-def _grip(runner: _Runner, arm: str) -> None:
+def close_fingers(runner: Runner, arm: str) -> None:
     runner.fingers[arm] = ("grip", runner.grip_n)
-    runner.refs[arm] = _Sampled.hold(runner.scene.arms[arm].q(runner.data))
+    runner.refs[arm] = SampledReference.hold(runner.scene.arms[arm].q(runner.data))
     runner.run(runner.config.close_s)
 
 
-def _grasp(runner: _Runner, i, step, act, later, t0) -> StepReport:
+def execute_grasp(runner: Runner, i, step, act, later, t0) -> StepReport:
     arm, obj = act.args[0], act.args[1]
     scene, config = runner.scene, runner.config
     runner.watch.declared.add(frozenset((arm, obj if obj in scene.objects else scene.twisted.owner)))
     if obj != CAP_SHAPE:   # it may touch what it rests on while the fingers close on it
         runner.watch.declared |= runner.resting_pairs(scene.objects[obj].body_id)
-    _grip(runner, arm)
+    close_fingers(runner, arm)
     if obj == CAP_SHAPE:
         body = scene.twisted.body_id
         if runner.cap_unlocked:
@@ -142,7 +142,7 @@ def _grasp(runner: _Runner, i, step, act, later, t0) -> StepReport:
     q_now = indices.q(runner.data)
     z0 = runner.data.xpos[body][2]
     owner_z0 = runner.data.xpos[scene.objects[scene.twisted.owner].body_id][2] if obj == CAP_SHAPE else 0.0
-    runner.refs[arm] = _Sampled.from_min_jerk(q_now, q_now + dq, config.lift_s, runner.dt)
+    runner.refs[arm] = SampledReference.from_min_jerk(q_now, q_now + dq, config.lift_s, runner.dt)
     runner.run(config.lift_s + 0.1)
     lifted = runner.data.xpos[body][2] - z0
     if obj == CAP_SHAPE:   # lifted off its owner, not with it
@@ -152,7 +152,7 @@ def _grasp(runner: _Runner, i, step, act, later, t0) -> StepReport:
 
 
 
-def _vise(runner: _Runner, i, step, act, t0) -> StepReport:
+def execute_vise(runner: Runner, i, step, act, t0) -> StepReport:
     """The vise closes its jaws on the object with ``physical["vise_grip"]`` [N per jaw]."""
     scene, config = runner.scene, runner.config
     if scene.jaws is None:

@@ -26,7 +26,7 @@ import mujoco
 import numpy as np
 
 from lgp.sim.control import JointTrackingController
-from lgp.sim.replay_reference import _Sampled
+from lgp.sim.replay_reference import SampledReference
 from lgp.sim.replay_report import ContactEvent, MujocoReplayConfig, ReplayFailure, ReplayLimits, StepReport
 from lgp.sim.scene_contacts import pad_geom
 from lgp.sim.scene_records import PlanScene
@@ -68,7 +68,7 @@ class _StepStats:
     first_time_s: dict = field(default_factory=dict)  # criterion -> simulated time first exceeded [s]
 
 
-class _Runner:
+class Runner:
     """The simulation of one plan and its step-by-step measurements."""
 
     def __init__(self, problem, plan, scene: PlanScene, config: MujocoReplayConfig):
@@ -104,7 +104,7 @@ class _Runner:
             first = next((seg for seg in self.plan.paths if seg.arm == arm.name), None)
             q0 = first.waypoints[0] if first is not None else arm.q_home
             indices.set_q(self.data, q0, float(first.opening_m) if first is not None else 0.04)
-            self.refs[arm.name] = _Sampled.hold(q0)
+            self.refs[arm.name] = SampledReference.hold(q0)
             self.fingers[arm.name] = ("open", float(first.opening_m) if first is not None else 0.04)
         if self.scene.jaws is not None:
             self.scene.jaws.open(self.data)

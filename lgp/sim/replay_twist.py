@@ -27,10 +27,10 @@ import numpy as np
 from lgp.errors import ModelError
 from lgp.mechanics.beam import G_STANDARD
 from lgp.sim.impedance_control import CartesianImpedanceController
-from lgp.sim.replay_actions import GRASP_TWISTS, _grip
-from lgp.sim.replay_reference import _Sampled
+from lgp.sim.replay_actions import GRASP_TWISTS, close_fingers
+from lgp.sim.replay_reference import SampledReference
 from lgp.sim.replay_report import StepReport
-from lgp.sim.replay_runner import _Runner
+from lgp.sim.replay_runner import Runner
 from lgp.sim.scene_contacts import TOOL, pad_geom, palm_geom
 from lgp.sim.vise_jaws import VISE
 
@@ -61,7 +61,7 @@ def _planned_arm_wrench(step, arm: str) -> np.ndarray:
     return np.asarray(step.arm_wrenches[arm], dtype=float)
 
 
-def _twist_relied(runner: _Runner, act, part_geoms: set) -> None:
+def _twist_relied(runner: Runner, act, part_geoms: set) -> None:
     """The contacts a twist relies on: the hand (or tool) on the part, the fixture on its owner."""
     arm, _, fixture = act.args
     scene, watch = runner.scene, runner.watch
@@ -93,7 +93,7 @@ def _twist_relied(runner: _Runner, act, part_geoms: set) -> None:
         watch.relied[f"{fixture} on {owner.name}"] = (runner.body_geoms(scene.objects[fixture].body_id), owner_geoms)
 
 
-def _twist(runner: _Runner, i, step, act, t0) -> StepReport:
+def execute_twist(runner: Runner, i, step, act, t0) -> StepReport:
     """Impedance push-and-twist about the part's hinge axis (see the module docstring)."""
     arm, obj, fixture = act.args
     scene, config, data = runner.scene, runner.config, runner.data
@@ -105,7 +105,7 @@ def _twist(runner: _Runner, i, step, act, t0) -> StepReport:
     if held is not None:
         runner.watch.declared |= {frozenset((held, obj)), frozenset((held, part.owner))}
     if act.name in GRASP_TWISTS:
-        _grip(runner, arm)
+        close_fingers(runner, arm)
         runner.held[arm] = part.body_id
         runner._grasp_watch()
     if act.name == "spanner_twist":
@@ -149,7 +149,7 @@ def _twist(runner: _Runner, i, step, act, t0) -> StepReport:
     runner.watch.loaded = False
     runner.run(config.unload_s, lambda k: ctrl.set_target(target(1.0 - _min_jerk_s((k + 1) / n_unload), angle)))
     turned = float(data.qpos[part.hinge_qpos_adr]) - hinge0
-    runner.refs[arm] = _Sampled.hold(scene.arms[arm].q(data))
+    runner.refs[arm] = SampledReference.hold(scene.arms[arm].q(data))
     commanded = angle * sign   # the hinge angle counts about the part's z axis, the twist's axis
     planned_normal = math.nan   # what a surface fixture must carry: the weights and the push
     if runner.watch.base_force_geoms is not None:

@@ -17,7 +17,7 @@ TOOL = "tool"
 """Name of the pusher tool object whose base face (its tip) may push on the cap."""
 
 
-def _add_tool_tips(spec, objects_spec, parts, physical, physics) -> dict:
+def add_tool_tips(spec, objects_spec, parts, physical, physics) -> dict:
     """A pusher tool's tip on the cap: one central patch contact at the tool's base face
     (``tool_mu``, ``tool_radius``), present when the object ``tool`` and a cap exist."""
     caps = [p for p, _ in parts if p.endswith(f"/{CAP_SHAPE}")]
@@ -39,7 +39,7 @@ def palm_geom(arm: str) -> str:
     return f"{arm}/panda_hand/collision0"
 
 
-def _add_hand_pairs(spec, problem, objects_spec, part_geoms, physical, finger_mu, pad_radius, physics) -> None:
+def add_hand_pairs(spec, problem, objects_spec, part_geoms, physical, finger_mu, pad_radius, physics) -> None:
     """Finger pads with every object geom and the twisted part (finger_mu, pad patch); the palm
     with a cap."""
     targets = [g for (_, geoms, _, _, _) in objects_spec.values() for g in geoms] + list(part_geoms)

@@ -29,13 +29,13 @@ SUPPORT_TOLERANCE_M = 1e-4
 """An object's base within this of a box's top face (and over its footprint) stands on it [m]."""
 
 
-def _quat(R: np.ndarray) -> list[float]:
+def quat_of(R: np.ndarray) -> list[float]:
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, np.ascontiguousarray(R, dtype=float).reshape(9))
     return quat.tolist()
 
 
-def _physical_float(physical: Mapping, key: str, what: str) -> float:
+def physical_float(physical: Mapping, key: str, what: str) -> float:
     if key not in physical:
         raise ModelError(f"the scene needs physical['{key}'] ({what}); the problem's semantics do not give it")
     value = float(physical[key])
@@ -44,7 +44,7 @@ def _physical_float(physical: Mapping, key: str, what: str) -> float:
     return value
 
 
-def _volume_m3(shape) -> float:
+def volume_m3(shape) -> float:
     if isinstance(shape, Cylinder):
         return math.pi * shape.radius_m ** 2 * shape.height_m
     return float(np.prod(shape.size_m))
@@ -54,26 +54,26 @@ def _shape_pose(shape) -> np.ndarray:
     return shape.T_world_cylinder if isinstance(shape, Cylinder) else shape.T_world_box
 
 
-def _lowest_point_m(shape) -> float:
+def lowest_point_m(shape) -> float:
     """Lowest z of an upright shape in its object's frame [m]."""
     T = _shape_pose(shape)
     half = shape.height_m / 2 if isinstance(shape, Cylinder) else shape.size_m[2] / 2
     return float(T[2, 3] - half)
 
 
-def _add_shape(body, name: str, shape, mass_kg: float, physics: PhysicsOptions) -> mujoco.MjsGeom:
+def add_shape(body, name: str, shape, mass_kg: float, physics: PhysicsOptions) -> mujoco.MjsGeom:
     T = _shape_pose(shape)
     if isinstance(shape, Cylinder):
         kind, size = mujoco.mjtGeom.mjGEOM_CYLINDER, [shape.radius_m, shape.height_m / 2, 0.0]
     else:
         kind, size = mujoco.mjtGeom.mjGEOM_BOX, (np.asarray(shape.size_m) / 2).tolist()
-    geom = body.add_geom(name=name, type=kind, size=size, pos=T[:3, 3].tolist(), quat=_quat(T[:3, :3]),
+    geom = body.add_geom(name=name, type=kind, size=size, pos=T[:3, 3].tolist(), quat=quat_of(T[:3, :3]),
                          mass=mass_kg)
     physics.stiffen(geom)
     return geom
 
 
-def _support_of(boxes, T_world_object: np.ndarray, base_z_in_object_m: float) -> Box | None:
+def support_of(boxes, T_world_object: np.ndarray, base_z_in_object_m: float) -> Box | None:
     """The box whose top face carries the object's base (highest such box)."""
     base = T_world_object[:3, 3] + T_world_object[:3, 2] * base_z_in_object_m
     best = None
@@ -85,7 +85,7 @@ def _support_of(boxes, T_world_object: np.ndarray, base_z_in_object_m: float) ->
     return None if best is None else best[1]
 
 
-def _object_shapes(problem, name: str, T_world_object: np.ndarray) -> tuple:
+def scene_object_shapes(problem, name: str, T_world_object: np.ndarray) -> tuple:
     """The object's shapes in its frame; an object without shapes whose name is a box's (the
     beam) is that box."""
     shapes = tuple(problem.object_shapes.get(name, ()))
@@ -97,26 +97,26 @@ def _object_shapes(problem, name: str, T_world_object: np.ndarray) -> tuple:
     return (Box(name, np.linalg.inv(T_world_object) @ box.T_world_box, np.asarray(box.size_m, dtype=float)),)
 
 
-def _mass(physical: Mapping, problem, name: str) -> float:
+def object_mass(physical: Mapping, problem, name: str) -> float:
     key = f"{name}_mass"
     if key in physical:
-        return _physical_float(physical, key, f"mass of {name} [kg]")
+        return physical_float(physical, key, f"mass of {name} [kg]")
     if name in problem.object_masses_kg:
         return float(problem.object_masses_kg[name])
     raise ModelError(f"the scene needs physical['{key}'] (mass of {name} [kg]); the problem's semantics do not give it")
 
 
-def _friction_key(physical: Mapping, obj: str, support: str) -> str | None:
+def friction_key(physical: Mapping, obj: str, support: str) -> str | None:
     for key in (f"{support}_mu", f"{obj}_mu"):
         if key in physical:
             return key
     return None
 
 
-def _support_contact(spec, body, name, own, support, boxes, physical, mu_key, base_z, physics):
+def support_contact(spec, body, name, own, support, boxes, physical, mu_key, base_z, physics):
     """An object's dedicated contact with the box it stands on (see the module docstring)."""
-    lowest = min(own, key=_lowest_point_m)
-    mu = _physical_float(physical, mu_key, f"friction of {name} on {support.name}")
+    lowest = min(own, key=lowest_point_m)
+    mu = physical_float(physical, mu_key, f"friction of {name} on {support.name}")
     if isinstance(lowest, Box):
         return add_corner_feet(spec, body, support.name, mu, box_bottom_corners(lowest.T_world_box, lowest.size_m),
                                physics)

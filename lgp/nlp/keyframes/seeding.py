@@ -24,7 +24,7 @@ def _blocks(nlp: KeyframeNlp):
     return offsets
 
 
-def _rows(constraints):
+def stacked_rows(constraints):
     expr = ca.vertcat(*[c.expr for c in constraints]) if constraints else ca.SX(0, 1)
     lo = np.concatenate([np.full(c.expr.numel(), c.lower) for c in constraints]) if constraints else []
     hi = np.concatenate([np.full(c.expr.numel(), c.upper) for c in constraints]) if constraints else []
@@ -62,7 +62,7 @@ def _seed_solver(nlp: KeyframeNlp, blocks: dict, step: int, extra: tuple = ()):
     xs = ca.vertcat(*[sym for *_, sym in own])
     reference = ca.SX.sym("reference", xs.numel())
     ps = ca.vertcat(*[sym for *_, sym in rest], reference)
-    g, lo, hi = _rows(cons)
+    g, lo, hi = stacked_rows(cons)
     solver = ca.nlpsol(f"seed_s{step}", "ipopt",
                        {"x": xs, "p": ps, "f": ca.sumsqr(xs - reference), "g": g}, IPOPT_OPTIONS)
     return solver, ca.Function("g_step", [xs, ps], [g]), idx, pidx, lo, hi

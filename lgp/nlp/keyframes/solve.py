@@ -11,7 +11,7 @@ import casadi as ca
 import numpy as np
 
 from lgp.nlp.keyframes.nlp import IPOPT_OPTIONS, KeyframeNlp, KeyframeSolution
-from lgp.nlp.keyframes.seeding import _rows, seed_by_steps
+from lgp.nlp.keyframes.seeding import seed_by_steps, stacked_rows
 
 log = logging.getLogger(__name__)
 
@@ -45,7 +45,7 @@ def _close_rows(lazy_f, x_value, active: list[int]) -> list[int]:
 
 def _solve_once(nlp: KeyframeNlp, lazy_rows, active_rows: list[int], guess, lbx, ubx):
     eager = [c for c in nlp.constraints if not c.lazy]
-    g, lo, hi = _rows(eager)
+    g, lo, hi = stacked_rows(eager)
     if active_rows:
         g = ca.vertcat(g, lazy_rows[active_rows])
         lo = np.concatenate([lo, np.zeros(len(active_rows))])
