@@ -125,6 +125,12 @@ def local_executor(workers: int) -> cf.Executor:
     return cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
 
 
+CONNECT_ATTEMPTS = 3
+"""Connections tried to a Dask scheduler: distributed's client handshake asserts a single reply and
+can meet a stray message while workers join or leave (seen once when a batch reran right after a
+worker was killed)."""
+
+
 def dask_executor(scheduler: str) -> cf.Executor:
     """A ``concurrent.futures`` executor on the Dask cluster at ``scheduler`` (e.g. tcp://host:8786).
 
@@ -136,7 +142,15 @@ def dask_executor(scheduler: str) -> cf.Executor:
         raise ConfigError("--scheduler needs dask.distributed, which is not installed: "
                           "pip install 'dask[distributed]' (on this machine and on every worker), "
                           "or run locally with --workers N") from exc
-    return Client(scheduler).get_executor(pure=False)
+    for attempt in range(1, CONNECT_ATTEMPTS + 1):
+        try:
+            return Client(scheduler).get_executor(pure=False)
+        except AssertionError as exc:   # distributed's handshake met a stray message: connect again
+            if attempt == CONNECT_ATTEMPTS:
+                raise LgpError(f"could not connect to the Dask scheduler at {scheduler}: its handshake failed "
+                               f"{CONNECT_ATTEMPTS} times") from exc
+            log.warning("connecting to the Dask scheduler at %s failed its handshake; trying again", scheduler)
+            time.sleep(0.5)
 
 
 def dask_live_workers(executor) -> int | None:

@@ -137,3 +137,32 @@ def test_dask_worker_killed_mid_batch_then_rerun_completes(tmp_path):
             ex._client.close(timeout=5)
         for proc in reversed(procs):
             _stop(proc)
+
+
+def test_a_failed_scheduler_handshake_is_tried_again(monkeypatch):
+    """distributed's client asserts a single handshake reply; a stray message once failed a rerun
+    in CI. dask_executor connects again, and after CONNECT_ATTEMPTS failures says so in one line."""
+    import distributed
+
+    from lgp import batch
+    from lgp.errors import LgpError
+
+    monkeypatch.setattr(batch.time, "sleep", lambda s: None)
+    calls = []
+
+    class FlakyClient:
+        def __init__(self, address, failures):
+            calls.append(address)
+            if len(calls) <= failures:
+                raise AssertionError
+
+        def get_executor(self, pure):
+            return "executor"
+
+    monkeypatch.setattr(distributed, "Client", lambda address: FlakyClient(address, 1))
+    assert batch.dask_executor("tcp://127.0.0.1:1") == "executor" and len(calls) == 2
+    calls.clear()
+    monkeypatch.setattr(distributed, "Client", lambda address: FlakyClient(address, 99))
+    with pytest.raises(LgpError, match="handshake failed 3 times"):
+        batch.dask_executor("tcp://127.0.0.1:1")
+    assert len(calls) == batch.CONNECT_ATTEMPTS
