@@ -225,3 +225,19 @@ def test_nut_finger_twist_with_a_robot_fixture_passes():
     assert plan.found and plan.strategy == "FN+RF"
     report = _replay(problem, plan)
     assert report.passed, report.first_failure
+
+
+def test_an_undeclared_contact_fails_with_its_bodies_named(mat_case, monkeypatch):
+    """Planted fault: the replay forgets that the bottle stands on the mat (no standing
+    declarations), so its resting contact is an undeclared pair pressing with the bottle's
+    weight: the judgement names it as a collision."""
+    from lgp.sim.replay_runner import Runner
+
+    problem, plan, _ = mat_case
+    monkeypatch.setattr(Runner, "_standing_declared", lambda self: set())
+    report = _replay(problem, plan)
+    assert not report.passed
+    failure = report.first_failure
+    assert failure.what == "undeclared collision"
+    assert set(failure.bodies) & {"bottle", "mat"}, failure
+    assert failure.numbers["max_force_n"] > 1.0
