@@ -110,10 +110,10 @@ class Scored:
 
 def score(problem, skeleton, nlp, solution, choices, config) -> Scored:
     """Steps with nominal margins and the Monte-Carlo cost of every forceful action."""
-    import casadi as ca
-
     steps, total_cost, total_probability, step_inputs = [], 0.0, 1.0, {}
-    x = nlp.x()
+    value_of = keyframes.evaluator(   # every step's chain inputs and object poses, by one CasADi Function
+        nlp.x(), solution.x, [v for inputs in nlp.chain_inputs.values() for v in inputs.leaves()]
+        + [T for poses in nlp.step_object_poses.values() for T in poses.values()])
     for step, (act, state) in enumerate(zip(skeleton.actions, skeleton.states, strict=False)):
         sem = problem.semantics(act, state)
         params = dict(choices.get(step, {}))   # fixed force choices, unless the NLP chose them
@@ -122,7 +122,7 @@ def score(problem, skeleton, nlp, solution, choices, config) -> Scored:
         configs = {arm: q for (s, arm), q in solution.configurations.items() if s == step}
         margins, wrenches, probability, cost, loads, exerted = {}, {}, None, None, {}, {}
         if sem.forceful:
-            inputs = _evaluated(nlp.chain_inputs[step], x, solution.x).with_choices(params)
+            inputs = _evaluated(nlp.chain_inputs[step], value_of).with_choices(params)
             step_inputs[step] = inputs
             for chain in sem.chains:
                 chain_margins = {k: float(np.min(v)) for k, v in chain.margins(inputs).items()}
@@ -140,11 +140,7 @@ def score(problem, skeleton, nlp, solution, choices, config) -> Scored:
             probability, cost = estimate.probability, estimate.cost
             total_cost += cost
             total_probability *= probability
-        objects = nlp.step_object_poses.get(step, {})
-        evaluated = ca.Function("poses", [x], list(objects.values()))(solution.x) if objects else []
-        if len(objects) == 1:
-            evaluated = [evaluated]
-        poses = {obj: np.array(T) for obj, T in zip(objects, evaluated, strict=True)}
+        poses = {obj: value_of(T) for obj, T in nlp.step_object_poses.get(step, {}).items()}
         grasps = {arm: travel for s, arm, _, travel in nlp.grasps if s == step}
         releases = tuple(arm for s, kind, _, arm, _ in nlp.object_events if s == step and kind == "detach")
         steps.append(Step(step, act.label, params, configs, margins, wrenches=wrenches, object_poses=poses,
@@ -153,12 +149,10 @@ def score(problem, skeleton, nlp, solution, choices, config) -> Scored:
     return Scored(tuple(steps), total_cost, total_probability, step_inputs)
 
 
-def _evaluated(inputs: ChainInputs, x, x_value) -> ChainInputs:
-    """``inputs`` with every CasADi expression evaluated at the NLP solution ``x_value``
-    (columns become 1-D arrays or scalars, matrices stay 2-D)."""
+def _evaluated(inputs: ChainInputs, value_of) -> ChainInputs:
+    """``inputs`` with every CasADi expression replaced by ``value_of(expr)`` (its value at the NLP
+    solution, ``keyframes.evaluator``; columns become 1-D arrays or scalars, matrices stay 2-D)."""
     import casadi as ca
-
-    value_of = keyframes.evaluator(x, x_value, inputs.leaves())
 
     def numeric(v):
         if isinstance(v, ca.SX | ca.MX):
