@@ -8,7 +8,7 @@ first, the pair alone, no replay) says whether it finds a plan. A plan for a for
 pair is a soundness violation (must be 0); a force-feasible pair without a plan is a miss,
 listed with the planner's reason. Prints one row per pair and the totals.
 
-    python benchmarks/bench_completeness.py [--count 30] [--seed 0] [--budget 60]
+    python benchmarks/bench_completeness.py [--count 30] [--seed 0] [--budget 60] [--only 5 7]
 """
 
 from __future__ import annotations
@@ -44,6 +44,8 @@ def main() -> None:
     parser.add_argument("--count", type=int, default=30)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--budget", type=float, default=60.0, help="time budget per pair [s]")
+    parser.add_argument("--only", type=int, nargs="*", default=None,
+                        help="variant numbers to run (the others are drawn, to keep the numbering, but skipped)")
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
     feasible = found = violations = 0
@@ -52,6 +54,8 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|")
     for k in range(args.count):
         kwargs = variant(rng)
+        if args.only is not None and k not in args.only:
+            continue
         problem = bottle.problem(**kwargs)
         for twist in TWISTS:
             for fixture in fixtures(kwargs):
@@ -70,7 +74,8 @@ def main() -> None:
                       f"{'yes' if result.found else 'no'} | {len(result.steps) or ''} | {seconds:.1f} | "
                       f"{'' if result.found else result.reason[:120]} |", flush=True)
     share = found / feasible if feasible else float("nan")
-    print(f"\n{args.count} variants: {feasible} force-feasible pairs, {found} found ({share:.0%}), "
+    count = len(args.only) if args.only is not None else args.count
+    print(f"\n{count} variants: {feasible} force-feasible pairs, {found} found ({share:.0%}), "
           f"{violations} soundness violations, {len(misses)} misses")
 
 

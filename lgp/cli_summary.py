@@ -49,7 +49,7 @@ def plan_summary(result: PlanResult) -> str:
 
 
 FURTHEST = ("replay_failed", "verification_failed", "robust_infeasible", "nlp_infeasible", "nlp_error",
-            "not_modelled", "solved", "pruned", "skipped")
+            "not_modelled", "solved", "pruned_by_conflict", "pruned", "skipped")
 """Record outcomes from the furthest a skeleton got to the least far: the summary shows, per
 strategy, its skeleton that got furthest (the first such one)."""
 

@@ -41,12 +41,14 @@ class Step:
 class SkeletonRecord:
     """What happened to one skeleton.
 
-    ``outcome`` is one of: pruned (force pre-check), nlp_infeasible (labelled violations),
+    ``outcome`` is one of: pruned (force pre-check), pruned_by_conflict (it begins with a prefix
+    whose NLP failed alone, ``lgp.conflicts``), nlp_infeasible (labelled violations, and the
+    conflict learned from them),
     solved, robust_infeasible (solved, but Pr[success] = 0 in robust mode: never chosen),
     not_modelled (the domain lacks keyframe constraints for an action), nlp_error (CasADi or
     IPOPT raised), verification_failed (solved, but its paths or the dense mesh walk found a
     collision or a loose grasp: never chosen), replay_failed (verified, but the MuJoCo replay
-    found it fails physically: never chosen), skipped (time budget or per-strategy NLP limit).
+    found it fails physically: never chosen), skipped (time budget or the optional per-strategy NLP cap).
     """
 
     strategy: str

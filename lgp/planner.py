@@ -25,6 +25,7 @@ import math
 import time
 from dataclasses import dataclass
 
+from lgp.conflicts import Conflict, ConflictStore
 from lgp.errors import ConfigError, LgpError, ModelError
 from lgp.force_reachability import force_reachability
 from lgp.logic import Skeleton, enumerate_skeletons
@@ -60,6 +61,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
     best: _Candidate | None = None
     solved_signatures: set = set()
     nlp_failures: dict = {}
+    conflicts = ConflictStore()
     arm_names = frozenset(arm.name for arm in problem.arms)
     cap = config.max_length if config.max_length is not None else (FIRST_HORIZON if config.mode == "best" else None)
     longest, proof = 0, None
@@ -88,7 +90,12 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
             break  # nothing longer can beat a zero-cost plan
         if signature in solved_signatures:
             continue
-        if nlp_failures.get(signature, 0) >= config.nlp_tries_per_strategy:
+        conflict = conflicts.ruling_out(skeleton)
+        if conflict is not None:
+            records.append(SkeletonRecord(strategy, skeleton.names, "pruned_by_conflict", conflict.describe()))
+            continue
+        cap_tries = config.nlp_tries_per_strategy
+        if cap_tries is not None and nlp_failures.get(signature, 0) >= cap_tries:
             records.append(SkeletonRecord(strategy, skeleton.names, "skipped",
                                           f"{config.nlp_tries_per_strategy} skeletons of this strategy "
                                           "already failed the NLP (PlannerConfig.nlp_tries_per_strategy)"))
@@ -119,7 +126,11 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         if not solution.success:
             nlp_failures[signature] = nlp_failures.get(signature, 0) + 1
             worst = "; ".join(f"{label} (violated by {v:.2e})" for label, v in solution.violations[:3])
-            records.append(SkeletonRecord(strategy, skeleton.names, "nlp_infeasible", worst,
+            learned = _learn_conflict(conflicts, problem, nlp, solution, functions, choices, sigmas, config,
+                                      t_start + config.time_budget_s, times)
+            explained = (f"; learned conflict: {learned.describe()}" if learned is not None
+                         else "; no shorter prefix fails alone (no conflict learned)")
+            records.append(SkeletonRecord(strategy, skeleton.names, "nlp_infeasible", worst + explained,
                                           time_s=time.perf_counter() - t_sk))
             continue
         t_rob = time.perf_counter()
@@ -182,7 +193,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         out_of_time = any(r.outcome == "skipped" and "time budget" in r.reason for r in records)
         tried = sum(r.outcome != "skipped" for r in records)
         reason = (f"time budget of {config.time_budget_s:g} s exhausted after {tried} skeletons, none feasible"
-                  if out_of_time else _exhausted_reason(cap, longest, proof)) + (
+                  if out_of_time else _exhausted_reason(cap, longest, proof, records)) + (
             f" ({failed} solved but failed the verification)" if failed else "") + (
             f" ({replay_failed} verified but failed the MuJoCo replay)" if replay_failed else "")
         return PlanResult(False, "", (), math.inf, 0.0, tuple(records), times, reason)
@@ -208,14 +219,34 @@ class _Candidate:
     dynamic: DynamicCheck | None
 
 
-def _exhausted_reason(cap: int | None, longest: int, proof) -> str:
-    """Why a search that kept within its time budget found no plan."""
+def _exhausted_reason(cap: int | None, longest: int, proof, records: list) -> str:
+    """Why a search that kept within its time budget found no plan (and how many skeletons learned
+    conflicts ruled out)."""
     if cap is not None:
-        return f"no skeleton up to {cap} steps is feasible"
-    if proof is not None and proof.proves_infeasible:
-        return (f"no skeleton up to {FIRST_HORIZON} steps is feasible, and none of any length can pass the force "
-                f"pre-check (no goal state among the {proof.states} symbolic states it allows)")
-    return f"no skeleton of any length is feasible (the skeleton space ends at {longest} steps)"
+        reason = f"no skeleton up to {cap} steps is feasible"
+    elif proof is not None and proof.proves_infeasible:
+        reason = (f"no skeleton up to {FIRST_HORIZON} steps is feasible, and none of any length can pass the force "
+                  f"pre-check (no goal state among the {proof.states} symbolic states it allows)")
+    else:
+        reason = f"no skeleton of any length is feasible (the skeleton space ends at {longest} steps)"
+    ruled_out = sum(r.outcome == "pruned_by_conflict" for r in records)
+    learned = sum(r.outcome == "nlp_infeasible" and "learned conflict" in r.reason for r in records)
+    return reason + (f"; {ruled_out} skeletons ruled out by {learned} learned conflicts" if ruled_out else "")
+
+
+def _learn_conflict(conflicts: ConflictStore, problem, nlp, solution, functions, choices, sigmas,
+                    config: PlannerConfig, deadline: float, times: dict) -> Conflict | None:
+    """The conflict a failed NLP explains (``lgp.conflicts``), or None; seconds to times["conflicts"]."""
+    t0 = time.perf_counter()
+    try:
+        return conflicts.explain_failure(problem, nlp, solution, functions, choices, sigmas,
+                                         starts=config.nlp_starts, seed=config.seed, clearance_m=config.clearance_m,
+                                         time_per_step_s=config.nlp_time_per_step_s, deadline=deadline)
+    except (ModelError, RuntimeError) as err:   # an unexplained failure: the search goes on without a conflict
+        log.info("conflict analysis of %s failed: %s", " -> ".join(nlp.skeleton.names), err)
+        return None
+    finally:
+        times["conflicts"] = times.get("conflicts", 0.0) + time.perf_counter() - t0
 
 
 def _dynamic_check(problem: Problem, candidate: PlanResult, config: PlannerConfig, times: dict) -> DynamicCheck:

@@ -23,7 +23,9 @@ class PlannerConfig:
                                       # paths, verification and replay finish after it)
     seed: int = 0                     # seeds NLP multi-starts and Monte-Carlo samples (overrides perturbations.seed)
     nlp_starts: int = 3               # IPOPT starts per skeleton, >= 1
-    nlp_tries_per_strategy: int = 2   # skeletons of one strategy sent to the NLP before giving up, >= 1
+    nlp_tries_per_strategy: int | None = None  # optional cap: skeletons of one strategy sent to the NLP
+                                      # before giving up, >= 1; None: a strategy ends only when its skeletons
+                                      # are pruned (by the pre-check or a learned conflict) or the budget ends
     nlp_time_per_step_s: float = 3.0  # no new IPOPT start or lazy round of a skeleton after this x its steps [s]
     paths: bool = True                # plan collision-free joint paths for the chosen plan's moves
     path_waypoints: int = 6           # configurations per path, ends included, >= 2
@@ -48,7 +50,8 @@ class PlannerConfig:
             check_int("max_length", self.max_length, 1, 20, ConfigError)
         check_int("seed", self.seed, 0, 2**32 - 1, ConfigError)
         check_int("nlp_starts", self.nlp_starts, 1, 100, ConfigError)
-        check_int("nlp_tries_per_strategy", self.nlp_tries_per_strategy, 1, 1000, ConfigError)
+        if self.nlp_tries_per_strategy is not None:
+            check_int("nlp_tries_per_strategy", self.nlp_tries_per_strategy, 1, 1000, ConfigError)
         check_int("path_waypoints", self.path_waypoints, 2, 1000, ConfigError)
         _check_number("time_budget_s", self.time_budget_s, 0.0, 86400.0, "s", low_open=True)
         _check_number("nlp_time_per_step_s", self.nlp_time_per_step_s, 0.0, 3600.0, "s", low_open=True)

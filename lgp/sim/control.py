@@ -36,7 +36,7 @@ import mujoco
 import numpy as np
 
 from lgp.errors import ModelError
-from lgp.sim.panda_mjcf import PandaIndices
+from lgp.sim.panda_mjcf import PandaIndices, as_slice
 
 log = logging.getLogger(__name__)
 
@@ -162,6 +162,7 @@ class JointTrackingController:
         self._m_acc = np.zeros(self.model.nv)
         self._hand_body = int(self.model.site_bodyid[self.arm.tcp_site_id])
         self._jacp = np.zeros((3, self.model.nv))
+        self._dofs, self._qpos = as_slice(self.arm.dof_adr), as_slice(self.arm.qpos_adr)
 
     def reset(self) -> None:
         self._steps = 0
@@ -171,8 +172,8 @@ class JointTrackingController:
 
     def torque(self, data: mujoco.MjData, ref: JointSample) -> np.ndarray:
         """Commanded torque [N·m], clamped; needs the current state's ``qfrc_bias`` and inertia (``mj_step1``)."""
-        dofs = self.arm.dof_adr
-        error = ref.q - data.qpos[self.arm.qpos_adr]
+        dofs = self._dofs
+        error = ref.q - data.qpos[self._qpos]
         pd = self._kp * error + self._kd * (ref.qd - data.qvel[dofs])
         tau = data.qfrc_bias[dofs].copy()
         acc = (ref.qdd if self.inertia_feedforward else 0.0) + (pd if self.gains.inertia_scaled else 0.0)

@@ -28,7 +28,7 @@ import numpy as np
 
 from lgp.errors import ModelError
 from lgp.mechanics.impedance import DEFAULT_KP_ROTATION, DEFAULT_KP_TRANSLATION, damping_from_stiffness
-from lgp.sim.panda_mjcf import PandaIndices
+from lgp.sim.panda_mjcf import PandaIndices, as_slice
 
 NULL_KP_NM_RAD = 5.0
 """Null-space stiffness towards the rest configuration [N·m/rad]."""
@@ -70,6 +70,7 @@ class CartesianImpedanceController:
         self._jac = np.zeros((6, self.model.nv))
         self._damping = PINV_DAMPING * np.eye(6)
         self._eye_nv = np.eye(len(self.arm.dof_adr))
+        self._dofs, self._qpos = as_slice(self.arm.dof_adr), as_slice(self.arm.qpos_adr)
 
     def set_target(self, T_world_target: np.ndarray) -> None:
         self.T_world_target = np.asarray(T_world_target, dtype=float).copy()
@@ -83,7 +84,7 @@ class CartesianImpedanceController:
 
     def torque(self, data: mujoco.MjData) -> np.ndarray:
         """Commanded torque [N·m], clamped; call between ``mj_step1`` and ``mj_step2``."""
-        dofs = self.arm.dof_adr
+        dofs = self._dofs
         mujoco.mj_jacSite(self.model, data, self._jac[:3], self._jac[3:], self.arm.tcp_site_id)
         J = self._jac[:, dofs]
         qd = data.qvel[dofs]
@@ -92,7 +93,7 @@ class CartesianImpedanceController:
         if self.q_rest is not None:
             J_pinv_T = np.linalg.solve(J @ J.T + self._damping, J)   # (J Jᵀ + λ I)⁻¹ J
             null = self._eye_nv - J.T @ J_pinv_T
-            tau += null @ (NULL_KP_NM_RAD * (self.q_rest - data.qpos[self.arm.qpos_adr]) - NULL_KD_NMS_RAD * qd)
+            tau += null @ (NULL_KP_NM_RAD * (self.q_rest - data.qpos[self._qpos]) - NULL_KD_NMS_RAD * qd)
         limit = self.arm.effort_limits_nm
         self._steps += 1
         self._saturated_steps += np.abs(tau) >= limit

@@ -264,3 +264,11 @@ class PandaIndices:
         T[:3, :3] = data.site_xmat[self.tcp_site_id].reshape(3, 3)
         T[:3, 3] = data.site_xpos[self.tcp_site_id]
         return T
+
+
+def as_slice(indices: np.ndarray) -> slice | np.ndarray:
+    """``indices`` as a slice when they are consecutive (numpy then gives views, not copies)."""
+    indices = np.asarray(indices)
+    if indices.size and np.all(np.diff(indices) == 1):
+        return slice(int(indices[0]), int(indices[-1]) + 1)
+    return indices

@@ -85,7 +85,10 @@ class Runner:
         self.geom_owner = scene.geom_owner
         names = sorted(set(scene.geom_owner))
         self._owner_code = np.array([names.index(o) for o in scene.geom_owner], dtype=int)
+        self._owner_names = {name: code for code, name in enumerate(names)}
+        self._declared: dict = {}
         self.geom_id = {self.model.geom(g).name: g for g in range(self.model.ngeom)}
+        self._masks: dict = {}
         self.stats = _StepStats()
         self.watch = _Watch()
         self.cap_unlocked = False
@@ -117,11 +120,12 @@ class Runner:
         qd = self.data.qvel[self.finger_dofs[name]]
         if mode == "grip":   # positive ctrl closes; closing speed is -qd
             force = self.config.grip_speed_gain_ns_m * (self.config.grip_speed_m_s + qd)
-            self.data.ctrl[arm.grip_actuator_ids] = np.clip(force, -self.config.open_force_n, value)
+            self.data.ctrl[arm.grip_actuator_ids] = np.minimum(np.maximum(force, -self.config.open_force_n), value)
             return
         q = self.data.qpos[arm.finger_qpos_adr]
         force = self.config.finger_kp_n_m * (q - value) + self.config.finger_kd_ns_m * qd
-        self.data.ctrl[arm.grip_actuator_ids] = np.clip(force, -self.config.open_force_n, self.config.open_force_n)
+        limit = self.config.open_force_n
+        self.data.ctrl[arm.grip_actuator_ids] = np.minimum(np.maximum(force, -limit), limit)
 
     def run(self, duration_s: float, targets=None) -> None:
         """Step ``duration_s`` [s]; ``targets(k)`` updates impedance targets at control step k."""
@@ -169,22 +173,18 @@ class Runner:
         ncon = d.ncon
         geoms = d.contact.geom[:ncon]
         normal = d.efc_force[d.contact.efc_address[:ncon]] if ncon and d.nefc else np.zeros(ncon)
-        contacts = list(zip(geoms[:, 0].tolist(), geoms[:, 1].tolist(), normal.tolist(), strict=True))
         if ncon:
             owners = self._owner_code[geoms]
-            pressing = (owners[:, 0] != owners[:, 1]) & (normal >= self.config.limits.contact_force_n)
-            for k in np.flatnonzero(pressing):   # contacts between different owners that press
+            pressing = ~self._declared_matrix(w.declared)[owners[:, 0], owners[:, 1]] & (
+                normal >= self.config.limits.contact_force_n)
+            for k in np.flatnonzero(pressing):   # undeclared contacts between different owners that press
                 g1, g2, f = geoms[k, 0], geoms[k, 1], normal[k]
-                a, b = self.geom_owner[g1], self.geom_owner[g2]
-                pair = tuple(sorted((a, b)))
-                if frozenset(pair) in w.declared:
-                    continue
                 bodies = tuple(sorted((self._body_name(g1), self._body_name(g2))))
                 entry = st.contacts.setdefault(bodies, [0.0, d.time])
                 entry[0] = max(entry[0], float(f))
         if w.loaded:
             for label, (ga, gb) in w.relied.items():
-                total = _between(contacts, ga, gb)
+                total = self._between(geoms, normal, ga, gb)
                 entry = st.relied_samples.setdefault(label, [0, 0, 0])   # samples, missing, missing in a row
                 entry[0] += 1
                 entry[1] += total <= 0.0
@@ -197,7 +197,39 @@ class Runner:
                 torque = abs(float(d.efc_force[:d.nefc][rows].sum()))
                 st.twist_torque_nm = torque if math.isnan(st.twist_torque_nm) else max(st.twist_torque_nm, torque)
             if w.base_force_geoms is not None:
-                st.base_forces.append(_between(contacts, *w.base_force_geoms))
+                st.base_forces.append(self._between(geoms, normal, *w.base_force_geoms))
+
+    def _declared_matrix(self, declared: set) -> np.ndarray:
+        """Owner code x owner code: True where contact is allowed (the same owner, or a declared
+        pair of owners), cached per set of declared pairs."""
+        key = frozenset(declared)
+        if key not in self._declared:
+            names = self._owner_names
+            allowed = np.eye(len(names), dtype=bool)
+            for pair in key:
+                a, b = (tuple(pair) * 2)[:2]
+                if a in names and b in names:
+                    allowed[names[a], names[b]] = allowed[names[b], names[a]] = True
+            self._declared[key] = allowed
+        return self._declared[key]
+
+    def _mask(self, geom_ids) -> np.ndarray:
+        """A boolean mask over the model's geoms, True at ``geom_ids`` (cached per set)."""
+        key = frozenset(geom_ids)
+        if key not in self._masks:
+            mask = np.zeros(self.model.ngeom, dtype=bool)
+            mask[list(key)] = True
+            self._masks[key] = mask
+        return self._masks[key]
+
+    def _between(self, geoms: np.ndarray, normal: np.ndarray, ga, gb) -> float:
+        """Total normal force [N] of the contacts (``geoms`` pairs, ``normal`` forces) between a geom
+        of ``ga`` and one of ``gb``, either order."""
+        if not len(geoms):
+            return 0.0
+        a, b = self._mask(ga), self._mask(gb)
+        hit = (a[geoms[:, 0]] & b[geoms[:, 1]]) | (b[geoms[:, 0]] & a[geoms[:, 1]])
+        return float(normal[hit].sum())
 
     def begin_step(self) -> None:
         self.stats = _StepStats()
@@ -309,9 +341,3 @@ class Runner:
 
 def _replace(report: StepReport, **changes) -> StepReport:
     return dataclasses.replace(report, **changes)
-
-
-def _between(contacts: list, ga, gb) -> float:
-    """Total normal force [N] of the ``contacts`` ((geom, geom, force) triples) between a geom of
-    ``ga`` and one of ``gb`` (either order)."""
-    return sum(f for g1, g2, f in contacts if (g1 in ga and g2 in gb) or (g1 in gb and g2 in ga))

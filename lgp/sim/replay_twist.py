@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import math
 
-import mujoco
 import numpy as np
 
 from lgp.errors import ModelError
@@ -35,23 +34,33 @@ from lgp.sim.scene_contacts import TOOL, pad_geom, palm_geom
 from lgp.sim.vise_jaws import VISE
 
 
-def _axis_rotation(axis: np.ndarray, angle_rad: float) -> np.ndarray:
-    quat = np.zeros(4)
-    mujoco.mju_axisAngle2Quat(quat, np.asarray(axis, dtype=float), float(angle_rad))
-    R = np.zeros(9)
-    mujoco.mju_quat2Mat(R, quat)
-    return R.reshape(3, 3)
+def _axis_rotations(axis: np.ndarray, angles_rad: np.ndarray) -> np.ndarray:
+    """Rotation matrices (n, 3, 3) about the unit ``axis`` by each of ``angles_rad`` (Rodrigues)."""
+    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    s, c = np.sin(angles_rad)[:, None, None], np.cos(angles_rad)[:, None, None]
+    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
 
 
-def _rotvec_matrix(rotvec: np.ndarray) -> np.ndarray:
-    angle = float(np.linalg.norm(rotvec))
-    return np.eye(3) if angle < 1e-12 else _axis_rotation(rotvec / angle, angle)
-
-
-def _min_jerk_s(s: float) -> float:
-    s = min(max(s, 0.0), 1.0)
+def _min_jerk(s: np.ndarray) -> np.ndarray:
+    s = np.clip(s, 0.0, 1.0)
     return 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5
 
+
+def twist_targets(T0: np.ndarray, pivot: np.ndarray, axis: np.ndarray, offset_p: np.ndarray,
+                  offset_r: np.ndarray, loads: np.ndarray, turns_rad: np.ndarray) -> np.ndarray:
+    """Impedance targets (n, 4, 4), world frame [m]: the start pose ``T0`` with the force offset
+    ``loads · offset_p`` [m] and moment offset ``loads · offset_r`` [rad] applied, then turned by
+    ``turns_rad`` about ``axis`` through ``pivot``."""
+    R_turn = _axis_rotations(axis, turns_rad)
+    size = float(np.linalg.norm(offset_r))
+    R_offset = (_axis_rotations(offset_r / size, loads * size) if size > 1e-12
+                else np.broadcast_to(np.eye(3), (len(loads), 3, 3)))
+    out = np.zeros((len(loads), 4, 4))
+    out[:, 3, 3] = 1.0
+    p = T0[:3, 3] + loads[:, None] * offset_p - pivot
+    out[:, :3, 3] = pivot + np.einsum("nij,nj->ni", R_turn, p)
+    out[:, :3, :3] = R_turn @ R_offset @ T0[:3, :3]
+    return out
 
 
 def _planned_arm_wrench(step, arm: str) -> np.ndarray:
@@ -128,26 +137,26 @@ def execute_twist(runner: Runner, i, step, act, t0) -> StepReport:
     offset_r = moment_world / ctrl.kp_rotation
     angle = config.twist_angle_rad
 
-    def target(load: float, turn: float) -> np.ndarray:
-        R_turn = _axis_rotation(axis, sign * turn)
-        T = np.eye(4)
-        T[:3, 3] = pivot + R_turn @ (T0[:3, 3] + load * offset_p - pivot)
-        T[:3, :3] = R_turn @ _rotvec_matrix(load * offset_r) @ T0[:3, :3]
-        return T
+    def targets(n: int, loads, turns) -> np.ndarray:   # per control step k, at (k + 1) / n of the phase
+        return twist_targets(T0, pivot, axis, offset_p, offset_r, np.broadcast_to(loads, n).astype(float),
+                             np.broadcast_to(turns, n).astype(float))
 
-    ctrl.set_target(target(0.0, 0.0))
+    ctrl.set_target(T0)
     runner.impedance[arm] = ctrl
     hinge0 = float(data.qpos[part.hinge_qpos_adr])
     runner.watch.hinge_dof = part.hinge_dof
     n_ramp, n_twist = int(round(config.ramp_s / runner.dt)), int(round(config.twist_s / runner.dt))
     n_unload = int(round(config.unload_s / runner.dt))
+    phase = lambda n: _min_jerk(np.arange(1, n + 1) / n)  # noqa: E731
+    ramp, twist = targets(n_ramp, phase(n_ramp), 0.0), targets(n_twist, 1.0, sign * angle * phase(n_twist))
+    unload = targets(n_unload, 1.0 - phase(n_unload), sign * angle)
     runner.watch.loaded = False
-    runner.run(config.ramp_s, lambda k: ctrl.set_target(target(_min_jerk_s((k + 1) / n_ramp), 0.0)))
+    runner.run(config.ramp_s, lambda k: ctrl.set_target(ramp[k]))
     runner.watch.loaded = True
-    runner.run(config.twist_s, lambda k: ctrl.set_target(target(1.0, angle * _min_jerk_s((k + 1) / n_twist))))
+    runner.run(config.twist_s, lambda k: ctrl.set_target(twist[k]))
     runner.run(config.hold_s)
     runner.watch.loaded = False
-    runner.run(config.unload_s, lambda k: ctrl.set_target(target(1.0 - _min_jerk_s((k + 1) / n_unload), angle)))
+    runner.run(config.unload_s, lambda k: ctrl.set_target(unload[k]))
     turned = float(data.qpos[part.hinge_qpos_adr]) - hinge0
     runner.refs[arm] = SampledReference.hold(scene.arms[arm].q(data))
     commanded = angle * sign   # the hinge angle counts about the part's z axis, the twist's axis

@@ -39,13 +39,23 @@ seeded perturbations of the current guess."""
 def _seed_step(nlp: KeyframeNlp, blocks: dict, c: Constraint) -> int:
     """The step whose seeding solves ``c``: the latest step among the variables it depends on
     (a later step's condition on an earlier placement is met where that placement is chosen),
-    else the step that added it. Cached on the NLP."""
-    key = ("seed step", id(c))
-    if key not in nlp.cache:
-        steps = [variable_step(name)[1] for name, (_, _, sym) in blocks.items()
-                 if ca.depends_on(c.expr, sym)]
-        nlp.cache[key] = max(steps, default=c.step)
-    return nlp.cache[key]
+    else the step that added it. Found for every constraint at once from the structural sparsity
+    of the constraints' Jacobian, cached on the NLP."""
+    if "seed steps" not in nlp.cache:
+        column_step = np.zeros(nlp.x().numel(), dtype=int)
+        for name, (a, b, _) in blocks.items():
+            column_step[a:b] = variable_step(name)[1]
+        rows, cols = ca.jacobian_sparsity(nlp.g(), nlp.x()).get_triplet()
+        latest = np.full(nlp.g().numel(), -1, dtype=int)
+        np.maximum.at(latest, np.asarray(rows, dtype=int), column_step[np.asarray(cols, dtype=int)])
+        steps, i = {}, 0
+        for constraint in nlp.constraints:
+            n = constraint.expr.numel()
+            deepest = int(latest[i:i + n].max(initial=-1))
+            steps[id(constraint)] = deepest if deepest >= 0 else constraint.step
+            i += n
+        nlp.cache["seed steps"] = steps
+    return nlp.cache["seed steps"][id(c)]
 
 
 def _seed_solver(nlp: KeyframeNlp, blocks: dict, step: int, extra: tuple = ()):
