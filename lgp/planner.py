@@ -14,8 +14,12 @@ solved skeleton that would be chosen first gets its paths
 included); one that fails it is recorded ``verification_failed`` and the search goes on. Its
 moves are then timed (toppra) and, with ``replay``, the whole plan is simulated in MuJoCo
 (``lgp.sim.plan_replay``): a plan that fails that dynamic check is recorded ``replay_failed`` and
-is not the answer either. Every skeleton tried leaves a ``SkeletonRecord`` saying what happened
-and why.
+is not the answer either. A skeleton whose NLP fails is explained where it can be: the shortest
+prefix of it whose NLP fails alone becomes a conflict (``lgp.conflicts``) that prunes every later
+skeleton beginning with it; and within one length, the skeletons least like those that failed go
+first (``lgp.search_order``). A strategy is thus given up only when its skeletons are pruned, by
+the pre-check or a conflict, or the budget ends (``nlp_tries_per_strategy`` is an optional cap).
+Every skeleton tried leaves a ``SkeletonRecord`` saying what happened and why.
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ from lgp.plan_result import DynamicCheck, PlanResult, Refinement, SkeletonRecord
 from lgp.planner_config import FIRST_HORIZON, PlannerConfig, check_names
 from lgp.problem import Problem
 from lgp.scoring import Scored, force_choices, force_values, score, surrogate_sigmas
+from lgp.search_order import away_from_failures
 from lgp.sim.plan_replay import replay_plan_mujoco
 from lgp.timing import TimedTrajectory
 from lgp.verify import Verification, verify
@@ -65,8 +70,9 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
     arm_names = frozenset(arm.name for arm in problem.arms)
     cap = config.max_length if config.max_length is not None else (FIRST_HORIZON if config.mode == "best" else None)
     longest, proof = 0, None
-    for skeleton in enumerate_skeletons(problem.initial, problem.goal, problem.actions, cap,
-                                        config.forbid, config.allow):
+    failed: list[tuple[str, ...]] = []   # skeletons that cost an NLP and failed: later ones unlike them go first
+    for skeleton in away_from_failures(enumerate_skeletons(problem.initial, problem.goal, problem.actions, cap,
+                                                           config.forbid, config.allow), failed):
         if time.perf_counter() - t_start > config.time_budget_s:
             records.append(SkeletonRecord("-", (), "skipped", "time budget exhausted"))
             break
@@ -130,6 +136,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
                                       t_start + config.time_budget_s, times)
             explained = (f"; learned conflict: {learned.describe()}" if learned is not None
                          else "; no shorter prefix fails alone (no conflict learned)")
+            failed.append(skeleton.names)
             records.append(SkeletonRecord(strategy, skeleton.names, "nlp_infeasible", worst + explained,
                                           time_s=time.perf_counter() - t_sk))
             continue
@@ -164,6 +171,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         if not verification.passed:   # a plan that collides or misses a contact is not the answer
             solved_signatures.discard(signature)
             nlp_failures[signature] = nlp_failures.get(signature, 0) + 1
+            failed.append(skeleton.names)
             records.append(SkeletonRecord(strategy, skeleton.names, "verification_failed",
                                           "; ".join(verification.failures[:2]), cost, probability,
                                           time.perf_counter() - t_sk))
@@ -177,6 +185,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
             dynamic = _dynamic_check(problem, candidate, config, times)
             if dynamic.status == "failed":   # a plan the simulated robot cannot execute is not the answer
                 solved_signatures.discard(signature)
+                failed.append(skeleton.names)
                 records.append(SkeletonRecord(strategy, skeleton.names, "replay_failed", dynamic.reason, cost,
                                               probability, time.perf_counter() - t_sk))
                 log.info("plan %s failed its MuJoCo replay: %s", strategy, dynamic.reason)

@@ -22,6 +22,7 @@ from lgp.conflicts import closed_prefix_ends, prefix
 from lgp.logic import GroundAction, Skeleton, enumerate_skeletons
 from lgp.nlp import keyframes
 from lgp.scoring import force_choices
+from lgp.search_order import away_from_failures
 from problems import bottle
 
 
@@ -122,3 +123,25 @@ def test_a_conflict_learned_from_an_unreachable_pick_prunes_every_skeleton_that_
     assert pruned and all(r.actions[:2] == learned for r in pruned)
     assert {r.strategy for r in pruned} >= {"FT+SF(M)"}   # a strategy abandoned by an explained failure
     assert "ruled out by" in result.reason
+
+
+def _skeleton(*labels: str) -> Skeleton:
+    actions = tuple(_act(label.split("(")[0], *label[:-1].split("(")[1].split(", ")) for label in labels)
+    return Skeleton(actions, tuple(frozenset() for _ in range(len(actions) + 1)))
+
+
+def test_skeletons_unlike_the_failed_ones_go_first_within_a_length_and_never_across_lengths():
+    a1 = _skeleton("move(arm0)", "pick(arm0, bottle)", "twist(arm0)")
+    a2 = _skeleton("move(arm0)", "pick(arm0, bottle)", "twist(arm1)")
+    b = _skeleton("move(arm1)", "pick(arm1, bottle)", "twist(arm0)")
+    c = _skeleton("move(arm0)", "push(arm0, bottle)", "twist(arm0)")
+    longer = _skeleton("move(arm1)", "move(arm0)", "pick(arm0, bottle)", "twist(arm0)")
+    failed: list = []
+    order = []
+    for skeleton in away_from_failures([a1, a2, c, b, longer], failed):
+        order.append(skeleton)
+        if skeleton is a1:
+            failed.append(a1.names)   # as the planner does when a1's NLP fails
+    # by hand: after a1 fails, b shares no prefix with it, c one action, a2 two
+    assert order == [a1, b, c, a2, longer]
+    assert list(away_from_failures([a1, a2, c, b, longer], [])) == [a1, a2, c, b, longer]

@@ -36,7 +36,6 @@ def test_same_seed_same_plan(monkeypatch):
     from lgp.nlp.keyframes.nlp import IPOPT_OPTIONS
 
     monkeypatch.setitem(IPOPT_OPTIONS, "ipopt.max_cpu_time", 20.0)
-    monkeypatch.setitem(IPOPT_OPTIONS, "ipopt.max_wall_time", 20.0)
     problem = bottle.problem(table_mu=0.2, arms=2)
     config = PlannerConfig(seed=3, nlp_time_per_step_s=30.0, time_budget_s=600.0)
     a, b = solve(problem, config), solve(problem, config)

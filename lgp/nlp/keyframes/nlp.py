@@ -24,8 +24,11 @@ MOVE_ACTIONS = ("move", "move_holding")
 CONSTRAINT_TOLERANCE = 1e-6
 """Largest violation [m, rad, margin units] accepted from IPOPT as feasible."""
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                 "ipopt.max_iter": 150, "ipopt.max_cpu_time": 2.0, "ipopt.max_wall_time": 2.0, "ipopt.tol": 1e-8,
-                 "ipopt.constr_viol_tol": 1e-7}
+                 "ipopt.max_iter": 150, "ipopt.max_cpu_time": 2.0, "ipopt.tol": 1e-8, "ipopt.constr_viol_tol": 1e-7}
+"""IPOPT's settings for every keyframe and seeding NLP (the path NLPs are keyframe NLPs too). Its
+runs are capped in iterations and in CPU seconds, not in wall-clock seconds: a loaded machine
+(parallel batch workers, the test suite's two workers) then slows a solve down without cutting it
+short."""
 
 
 @dataclass(frozen=True)

@@ -4,6 +4,7 @@ starts, so the whole NLP starts from a point that meets every step's own constra
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 
@@ -119,9 +120,9 @@ def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, 
         close = _close_lazy(nlp, blocks, step, guess) if collisions else []
         if close:   # solve again with the collision rows the eager solution came close to, from it only
             # (other starts met IPOPT iterations of over a minute in MUMPS there, beyond max_cpu_time's reach)
-            key = (step, tuple(id(c) for c in close))
+            key = (step, tuple((id(c), rows) for c, rows in close))
             if key not in nlp.cache:
-                nlp.cache[key] = _seed_solver(nlp, blocks, step, tuple(close))
+                nlp.cache[key] = _seed_solver(nlp, blocks, step, _rows_of(close))
             best_x, violation = _seed_starts(nlp.cache[key], guess, [guess[idx]], lbx, ubx, step, deadline)
             if violation <= CONSTRAINT_TOLERANCE:
                 guess[idx] = best_x
@@ -152,8 +153,16 @@ def _seed_starts(entry, guess, starts, lbx, ubx, step, deadline: float | None = 
     return best_x, best_violation
 
 
+CLOSE_ROW_M2 = 0.01
+"""A lazy row joins a step's re-seed once its value is below this (``lgp.nlp.keyframes.solve``'s
+activation: for sphere rows ``d² − (r1 + r2)²`` [m²], about 4 cm of gap for a 0.1 m radius sum)."""
+
+
 def _close_lazy(nlp: KeyframeNlp, blocks: dict, step: int, guess: np.ndarray) -> list:
-    """The lazy constraint blocks seeded at ``step`` that have a row below zero at ``guess``."""
+    """The lazy rows seeded at ``step`` that come close at ``guess``: for every lazy block with a row
+    below zero there, the block's rows below ``CLOSE_ROW_M2``, as (block, row indices). Only those
+    rows join the re-seed: a whole arm-arm block holds thousands of sphere pairs, and a re-seed of
+    16 variables under 8000 rows spent over three minutes in one IPOPT run."""
     key = ("lazy of step", step)
     if key not in nlp.cache:
         lazy = [c for c in nlp.constraints if c.lazy and _seed_step(nlp, blocks, c) == step]
@@ -165,7 +174,13 @@ def _close_lazy(nlp: KeyframeNlp, blocks: dict, step: int, guess: np.ndarray) ->
     values, out, i = np.array(f(guess)).ravel(), [], 0
     for c in lazy:
         n = c.expr.numel()
-        if np.min(values[i:i + n]) < 0.0:
-            out.append(c)
+        part = values[i:i + n]
+        if np.min(part) < 0.0:
+            out.append((c, tuple(np.flatnonzero(part < CLOSE_ROW_M2).tolist())))
         i += n
     return out
+
+
+def _rows_of(close: list) -> tuple:
+    """The sub-blocks (Constraints of the chosen rows) of ``_close_lazy``'s answer."""
+    return tuple(dataclasses.replace(c, expr=c.expr[list(rows)]) for c, rows in close)
