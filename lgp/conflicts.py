@@ -1,16 +1,18 @@
 """Conflicts learned from NLP failures: a failed skeleton's shortest infeasible prefix, and the
 later skeletons it rules out.
 
-When a skeleton's keyframe NLP fails, :func:`explain_failure` re-solves the NLP of its prefixes
-(the first ``k + 1`` steps alone), from the earliest step a violated constraint belongs to
-onwards. A prefix NLP holds a subset of the full NLP's constraint rows whenever every move in it
-reaches its arm's next keyframe inside the prefix (:func:`closed_prefix_ends`; a move whose
-keyframe lies beyond would leave the arm where it was, a constraint the full NLP does not have),
-so a prefix the solver cannot satisfy from the same starts rules out every skeleton that begins
-with the same actions: :class:`Conflict` ``rules_out`` them, and the planner records them
-``pruned_by_conflict``. A failure no proper prefix explains (the violated step is the last one,
-or every prefix solves) yields no conflict: the failure is recorded, and only that skeleton is
-spent. Like the NLP itself, this is a local solver's verdict, not a proof of infeasibility.
+A prefix NLP (the first ``k + 1`` steps of a skeleton alone) holds a subset of the whole NLP's
+constraint rows whenever every move in it reaches its arm's next keyframe inside the prefix
+(:func:`closed_prefix_ends`; a move whose keyframe lies beyond would leave the arm where it was, a
+constraint the whole NLP does not have). So a prefix the solver cannot satisfy from the same
+starts rules out every skeleton that begins with the same actions: :class:`Conflict` ``rules_out``
+them, and the planner records them ``pruned_by_conflict``.
+
+The analysis is lazy (:class:`ConflictStore`): a failed skeleton is only noted, with the earliest
+step a violated constraint belongs to. Its prefixes are re-solved when a later skeleton begins
+with one of them that reaches that step, i.e. when the analysis can spare that skeleton's whole
+NLP; a failure no later skeleton resembles costs nothing more. Like the NLP itself, a conflict is
+a local solver's verdict, not a proof of infeasibility.
 """
 
 from __future__ import annotations
@@ -23,8 +25,8 @@ from lgp.nlp import keyframes
 from lgp.problem import Problem
 
 MAX_PREFIX_SOLVES = 2
-"""Prefix NLPs re-solved per failure, shortest first: the prefix ending at the earliest violated
-step, then the next closed one."""
+"""Prefix NLPs re-solved per noted failure, shortest first (from the prefix ending at the earliest
+violated step on)."""
 
 
 @dataclass(frozen=True)
@@ -43,7 +45,7 @@ class Conflict:
 
     def describe(self) -> str:
         return (f"its first {len(self.actions)} steps ({' -> '.join(self.actions)}) failed the keyframe NLP "
-                f"alone: {self.reason}")
+                f"alone: {self.reason} (learned from the failure of {' -> '.join(self.found_in)})")
 
 
 def closed_prefix_ends(nlp: keyframes.KeyframeNlp) -> list[int]:
@@ -70,44 +72,64 @@ def prefix(skeleton: Skeleton, last_step: int) -> Skeleton:
     return Skeleton(skeleton.actions[:last_step + 1], skeleton.states[:last_step + 2])
 
 
+@dataclass
+class _Failure:
+    """A failed skeleton: its actions, the prefixes that may explain it, the prefix solves spent."""
+
+    names: tuple[str, ...]
+    ends: list[int]
+    """Closed prefix ends from its earliest violated step on, shortest first."""
+    solves: int = 0
+
+
 class ConflictStore:
-    """The conflicts a search has learned, and the prefixes it has seen solve (not re-solved)."""
+    """The failures a search has noted, the conflicts learned from them, and the prefixes seen to
+    solve (never re-solved)."""
 
     def __init__(self):
         self.conflicts: list[Conflict] = []
         self.feasible: set[tuple[str, ...]] = set()
+        self.failures: list[_Failure] = []
 
     def ruling_out(self, skeleton: Skeleton) -> Conflict | None:
         """The first learned conflict that rules ``skeleton`` out, or None."""
         return next((c for c in self.conflicts if c.rules_out(skeleton)), None)
 
-    def explain_failure(self, problem: Problem, nlp: keyframes.KeyframeNlp, solution: keyframes.KeyframeSolution,
-                        functions: dict, choices: dict, sigmas: dict | None, *, starts: int, seed: int,
-                        clearance_m: float, time_per_step_s: float, deadline: float) -> Conflict | None:
-        """Learn the shortest closed prefix of ``nlp``'s skeleton (from its earliest violated step
-        on; at most ``MAX_PREFIX_SOLVES`` solved, prefixes already seen solving skipped) whose own
-        NLP fails from ``starts`` starts, and return it, or None. Each prefix solve starts no new
-        IPOPT run after ``time_per_step_s`` per step or past ``deadline`` (``time.perf_counter()``)."""
+    def note_failure(self, nlp: keyframes.KeyframeNlp, solution: keyframes.KeyframeSolution) -> None:
+        """Remember a failed NLP's skeleton and the closed prefixes from its earliest violated step on."""
         steps = violated_steps(nlp, solution)
-        if not steps:
-            return None
-        skeleton = nlp.skeleton
-        candidates = [k for k in closed_prefix_ends(nlp)
-                      if k >= steps[0] and skeleton.names[:k + 1] not in self.feasible][:MAX_PREFIX_SOLVES]
-        for k in candidates:
-            if time.perf_counter() > deadline:
-                return None
-            part = prefix(skeleton, k)
-            sub = keyframes.build(problem, part, functions, {s: c for s, c in choices.items() if s <= k},
-                                  {s: v for s, v in (sigmas or {}).items() if s <= k} or None,
-                                  clearance_m=clearance_m)
-            result = keyframes.solve(sub, starts=starts, seed=seed,
-                                     deadline=min(deadline, time.perf_counter() + time_per_step_s * len(part)))
-            if result.success:
-                self.feasible.add(part.names)
-                continue
-            worst = "; ".join(f"{label} (violated by {v:.2e})" for label, v in result.violations[:2])
-            conflict = Conflict(part.names, worst, skeleton.names)
-            self.conflicts.append(conflict)
-            return conflict
+        if steps:
+            self.failures.append(_Failure(nlp.skeleton.names, [k for k in closed_prefix_ends(nlp) if k >= steps[0]]))
+
+    def explain_before(self, problem: Problem, skeleton: Skeleton, functions: dict, choices: dict,
+                       sigmas: dict | None, *, starts: int, seed: int, clearance_m: float, time_per_step_s: float,
+                       deadline: float) -> Conflict | None:
+        """Before ``skeleton``'s NLP: re-solve, shortest first, the prefixes it shares with a noted
+        failure that may explain that failure (at most ``MAX_PREFIX_SOLVES`` per failure, prefixes
+        seen solving skipped); return the conflict of the first that fails, which rules
+        ``skeleton`` out, or None. ``choices`` and ``sigmas`` are ``skeleton``'s (its prefix steps
+        are the failure's). Each solve starts no new IPOPT run after ``time_per_step_s`` per step or
+        past ``deadline`` (``time.perf_counter()``)."""
+        names = skeleton.names
+        for failure in self.failures:
+            for k in failure.ends:
+                part_names = names[:k + 1]
+                if failure.solves >= MAX_PREFIX_SOLVES or time.perf_counter() > deadline:
+                    break
+                if len(names) <= k + 1 or part_names != failure.names[:k + 1] or part_names in self.feasible:
+                    continue
+                failure.solves += 1
+                part = prefix(skeleton, k)
+                sub = keyframes.build(problem, part, functions, {s: c for s, c in choices.items() if s <= k},
+                                      {s: v for s, v in (sigmas or {}).items() if s <= k} or None,
+                                      clearance_m=clearance_m)
+                result = keyframes.solve(sub, starts=starts, seed=seed,
+                                         deadline=min(deadline, time.perf_counter() + time_per_step_s * len(part)))
+                if result.success:
+                    self.feasible.add(part_names)
+                    continue
+                worst = "; ".join(f"{label} (violated by {v:.2e})" for label, v in result.violations[:2])
+                conflict = Conflict(part_names, worst, failure.names)
+                self.conflicts.append(conflict)
+                return conflict
         return None

@@ -115,6 +115,13 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         t_nlp = time.perf_counter()
         try:
             sigmas = surrogate_sigmas(problem, skeleton, choices, config) if config.robust else None
+            learned = _learn_conflict(conflicts, problem, skeleton, functions, choices, sigmas, config,
+                                      t_start + config.time_budget_s, times)
+            if learned is not None:
+                records.append(SkeletonRecord(strategy, skeleton.names, "pruned_by_conflict", learned.describe(),
+                                              time_s=time.perf_counter() - t_sk))
+                continue
+            t_nlp = time.perf_counter()   # the analysis' seconds are times["conflicts"]
             nlp = keyframes.build(problem, skeleton, functions, choices, sigmas, clearance_m=config.clearance_m)
             solution = keyframes.solve(nlp, starts=config.nlp_starts, seed=config.seed,
                                        deadline=min(t_start + config.time_budget_s,
@@ -132,12 +139,9 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         if not solution.success:
             nlp_failures[signature] = nlp_failures.get(signature, 0) + 1
             worst = "; ".join(f"{label} (violated by {v:.2e})" for label, v in solution.violations[:3])
-            learned = _learn_conflict(conflicts, problem, nlp, solution, functions, choices, sigmas, config,
-                                      t_start + config.time_budget_s, times)
-            explained = (f"; learned conflict: {learned.describe()}" if learned is not None
-                         else "; no shorter prefix fails alone (no conflict learned)")
+            conflicts.note_failure(nlp, solution)
             failed.append(skeleton.names)
-            records.append(SkeletonRecord(strategy, skeleton.names, "nlp_infeasible", worst + explained,
+            records.append(SkeletonRecord(strategy, skeleton.names, "nlp_infeasible", worst,
                                           time_s=time.perf_counter() - t_sk))
             continue
         t_rob = time.perf_counter()
@@ -239,20 +243,22 @@ def _exhausted_reason(cap: int | None, longest: int, proof, records: list) -> st
     else:
         reason = f"no skeleton of any length is feasible (the skeleton space ends at {longest} steps)"
     ruled_out = sum(r.outcome == "pruned_by_conflict" for r in records)
-    learned = sum(r.outcome == "nlp_infeasible" and "learned conflict" in r.reason for r in records)
+    learned = len({r.reason.split(" failed the keyframe NLP alone")[0] for r in records
+                   if r.outcome == "pruned_by_conflict"})
     return reason + (f"; {ruled_out} skeletons ruled out by {learned} learned conflicts" if ruled_out else "")
 
 
-def _learn_conflict(conflicts: ConflictStore, problem, nlp, solution, functions, choices, sigmas,
+def _learn_conflict(conflicts: ConflictStore, problem, skeleton, functions, choices, sigmas,
                     config: PlannerConfig, deadline: float, times: dict) -> Conflict | None:
-    """The conflict a failed NLP explains (``lgp.conflicts``), or None; seconds to times["conflicts"]."""
+    """The conflict, learned from an earlier failure, that rules ``skeleton`` out before its NLP
+    (``lgp.conflicts``), or None; seconds to times["conflicts"]."""
     t0 = time.perf_counter()
     try:
-        return conflicts.explain_failure(problem, nlp, solution, functions, choices, sigmas,
-                                         starts=config.nlp_starts, seed=config.seed, clearance_m=config.clearance_m,
-                                         time_per_step_s=config.nlp_time_per_step_s, deadline=deadline)
-    except (ModelError, RuntimeError) as err:   # an unexplained failure: the search goes on without a conflict
-        log.info("conflict analysis of %s failed: %s", " -> ".join(nlp.skeleton.names), err)
+        return conflicts.explain_before(problem, skeleton, functions, choices, sigmas, starts=config.nlp_starts,
+                                        seed=config.seed, clearance_m=config.clearance_m,
+                                        time_per_step_s=config.nlp_time_per_step_s, deadline=deadline)
+    except (ModelError, RuntimeError) as err:   # no conflict learned: the skeleton gets its own NLP
+        log.info("conflict analysis before %s failed: %s", " -> ".join(skeleton.names), err)
         return None
     finally:
         times["conflicts"] = times.get("conflicts", 0.0) + time.perf_counter() - t0

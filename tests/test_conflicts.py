@@ -119,10 +119,14 @@ def test_a_conflict_learned_from_an_unreachable_pick_prunes_every_skeleton_that_
     failed = [r for r in result.records if r.outcome == "nlp_infeasible"]
     pruned = [r for r in result.records if r.outcome == "pruned_by_conflict"]
     learned = ("move(arm0)", "pick(arm0, bottle, table)")
-    assert failed and "learned conflict: its first 2 steps" in failed[0].reason
+    assert failed and failed[0].actions[:2] == learned
     assert pruned and all(r.actions[:2] == learned for r in pruned)
-    assert {r.strategy for r in pruned} >= {"FT+SF(M)"}   # a strategy abandoned by an explained failure
-    assert "ruled out by" in result.reason
+    assert all("its first 2 steps (move(arm0) -> pick(arm0, bottle, table)) failed the keyframe NLP alone"
+               in r.reason for r in pruned)
+    # GT+SF(M) is given up after one NLP failure: its other skeletons (12 steps, the bottle moved
+    # twice) are ruled out, and the search ends with the skeleton space, not the time budget
+    assert len(failed) == 1 and len(pruned) >= 2 and {r.strategy for r in pruned} == {"GT+SF(M)"}
+    assert "skeleton space ends" in result.reason and "ruled out by 1 learned conflicts" in result.reason
 
 
 def _skeleton(*labels: str) -> Skeleton:
