@@ -70,9 +70,9 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
     arm_names = frozenset(arm.name for arm in problem.arms)
     cap = config.max_length if config.max_length is not None else (FIRST_HORIZON if config.mode == "best" else None)
     longest, proof = 0, None
-    failed: list[tuple[str, ...]] = []   # skeletons that cost an NLP and failed: later ones unlike them go first
+    failed_skeletons: list[tuple[str, ...]] = []   # cost an NLP and failed: later ones unlike them go first
     for skeleton in away_from_failures(enumerate_skeletons(problem.initial, problem.goal, problem.actions, cap,
-                                                           config.forbid, config.allow), failed):
+                                                           config.forbid, config.allow), failed_skeletons):
         if time.perf_counter() - t_start > config.time_budget_s:
             records.append(SkeletonRecord("-", (), "skipped", "time budget exhausted"))
             break
@@ -140,7 +140,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
             nlp_failures[signature] = nlp_failures.get(signature, 0) + 1
             worst = "; ".join(f"{label} (violated by {v:.2e})" for label, v in solution.violations[:3])
             conflicts.note_failure(nlp, solution)
-            failed.append(skeleton.names)
+            failed_skeletons.append(skeleton.names)
             records.append(SkeletonRecord(strategy, skeleton.names, "nlp_infeasible", worst,
                                           time_s=time.perf_counter() - t_sk))
             continue
@@ -175,7 +175,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         if not verification.passed:   # a plan that collides or misses a contact is not the answer
             solved_signatures.discard(signature)
             nlp_failures[signature] = nlp_failures.get(signature, 0) + 1
-            failed.append(skeleton.names)
+            failed_skeletons.append(skeleton.names)
             records.append(SkeletonRecord(strategy, skeleton.names, "verification_failed",
                                           "; ".join(verification.failures[:2]), cost, probability,
                                           time.perf_counter() - t_sk))
@@ -189,7 +189,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
             dynamic = _dynamic_check(problem, candidate, config, times)
             if dynamic.status == "failed":   # a plan the simulated robot cannot execute is not the answer
                 solved_signatures.discard(signature)
-                failed.append(skeleton.names)
+                failed_skeletons.append(skeleton.names)
                 records.append(SkeletonRecord(strategy, skeleton.names, "replay_failed", dynamic.reason, cost,
                                               probability, time.perf_counter() - t_sk))
                 log.info("plan %s failed its MuJoCo replay: %s", strategy, dynamic.reason)
@@ -206,7 +206,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         out_of_time = any(r.outcome == "skipped" and "time budget" in r.reason for r in records)
         tried = sum(r.outcome != "skipped" for r in records)
         reason = (f"time budget of {config.time_budget_s:g} s exhausted after {tried} skeletons, none feasible"
-                  if out_of_time else _exhausted_reason(cap, longest, proof, records)) + (
+                  if out_of_time else _exhausted_reason(cap, longest, proof, records, len(conflicts.conflicts))) + (
             f" ({failed} solved but failed the verification)" if failed else "") + (
             f" ({replay_failed} verified but failed the MuJoCo replay)" if replay_failed else "")
         return PlanResult(False, "", (), math.inf, 0.0, tuple(records), times, reason)
@@ -232,7 +232,7 @@ class _Candidate:
     dynamic: DynamicCheck | None
 
 
-def _exhausted_reason(cap: int | None, longest: int, proof, records: list) -> str:
+def _exhausted_reason(cap: int | None, longest: int, proof, records: list, learned: int) -> str:
     """Why a search that kept within its time budget found no plan (and how many skeletons learned
     conflicts ruled out)."""
     if cap is not None:
@@ -243,8 +243,6 @@ def _exhausted_reason(cap: int | None, longest: int, proof, records: list) -> st
     else:
         reason = f"no skeleton of any length is feasible (the skeleton space ends at {longest} steps)"
     ruled_out = sum(r.outcome == "pruned_by_conflict" for r in records)
-    learned = len({r.reason.split(" failed the keyframe NLP alone")[0] for r in records
-                   if r.outcome == "pruned_by_conflict"})
     return reason + (f"; {ruled_out} skeletons ruled out by {learned} learned conflicts" if ruled_out else "")
 
 

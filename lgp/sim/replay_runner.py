@@ -207,7 +207,7 @@ class Runner:
             names = self._owner_names
             allowed = np.eye(len(names), dtype=bool)
             for pair in key:
-                a, b = (tuple(pair) * 2)[:2]
+                a, b = sorted(pair) if len(pair) == 2 else (next(iter(pair)),) * 2   # {x}: x with itself
                 if a in names and b in names:
                     allowed[names[a], names[b]] = allowed[names[b], names[a]] = True
             self._declared[key] = allowed

@@ -25,6 +25,7 @@ import numpy as np
 
 from lgp.errors import ModelError
 from lgp.mechanics.beam import G_STANDARD
+from lgp.robustness import rotation_from_angles
 from lgp.sim.impedance_control import CartesianImpedanceController
 from lgp.sim.replay_actions import GRASP_TWISTS, close_fingers
 from lgp.sim.replay_reference import SampledReference
@@ -32,13 +33,6 @@ from lgp.sim.replay_report import StepReport
 from lgp.sim.replay_runner import Runner
 from lgp.sim.scene_contacts import TOOL, pad_geom, palm_geom
 from lgp.sim.vise_jaws import VISE
-
-
-def _axis_rotations(axis: np.ndarray, angles_rad: np.ndarray) -> np.ndarray:
-    """Rotation matrices (n, 3, 3) about the unit ``axis`` by each of ``angles_rad`` (Rodrigues)."""
-    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    s, c = np.sin(angles_rad)[:, None, None], np.cos(angles_rad)[:, None, None]
-    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
 
 
 def _min_jerk(s: np.ndarray) -> np.ndarray:
@@ -51,10 +45,8 @@ def twist_targets(T0: np.ndarray, pivot: np.ndarray, axis: np.ndarray, offset_p:
     """Impedance targets (n, 4, 4), world frame [m]: the start pose ``T0`` with the force offset
     ``loads · offset_p`` [m] and moment offset ``loads · offset_r`` [rad] applied, then turned by
     ``turns_rad`` about ``axis`` through ``pivot``."""
-    R_turn = _axis_rotations(axis, turns_rad)
-    size = float(np.linalg.norm(offset_r))
-    R_offset = (_axis_rotations(offset_r / size, loads * size) if size > 1e-12
-                else np.broadcast_to(np.eye(3), (len(loads), 3, 3)))
+    R_turn = rotation_from_angles(turns_rad[:, None] * np.asarray(axis, dtype=float))
+    R_offset = rotation_from_angles(loads[:, None] * np.asarray(offset_r, dtype=float))
     out = np.zeros((len(loads), 4, 4))
     out[:, 3, 3] = 1.0
     p = T0[:3, 3] + loads[:, None] * offset_p - pivot
