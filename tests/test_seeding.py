@@ -1,0 +1,62 @@
+"""Step-wise seeding's bookkeeping (lgp.nlp.keyframes.seeding) against independent computations.
+
+References: each constraint's seeding step recomputed block by block with CasADi's symbolic
+``depends_on`` (not the Jacobian sparsity the module uses); the close lazy rows of a re-seed
+recomputed by evaluating each lazy block on its own.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from lgp import PlannerConfig
+from lgp.logic import enumerate_skeletons
+from lgp.nlp import keyframes
+from lgp.nlp.keyframes import seeding
+from lgp.scoring import force_choices
+from problems import bottle
+
+
+@pytest.fixture(scope="module")
+def two_arm_nlp():
+    problem = bottle.problem(arms=2)
+    config = PlannerConfig(allow=frozenset({"GT", "RF"}))
+    functions = {arm.name: keyframes.ArmFunctions(arm) for arm in problem.arms}
+    for skeleton in enumerate_skeletons(problem.initial, problem.goal, problem.actions, 8, config.forbid, config.allow):
+        choices, reason = force_choices(problem, skeleton, config)
+        if not reason:
+            return keyframes.build(problem, skeleton, functions, choices, clearance_m=0.005)
+    raise AssertionError("no GT+RF skeleton passes the pre-check")
+
+
+def test_each_constraint_is_seeded_at_the_latest_step_of_the_variables_it_depends_on(two_arm_nlp):
+    nlp = two_arm_nlp
+    blocks = seeding._blocks(nlp)
+    for c in nlp.constraints:
+        steps = [keyframes.variable_step(name)[1] for name, (_, _, sym) in blocks.items() if ca.depends_on(c.expr, sym)]
+        assert seeding._seed_step(nlp, blocks, c) == max(steps, default=c.step), c.label
+
+
+def test_a_re_seed_takes_only_the_close_rows_of_the_lazy_blocks_a_guess_violates(two_arm_nlp):
+    nlp = two_arm_nlp
+    blocks = seeding._blocks(nlp)
+    rng = np.random.default_rng(0)
+    lbx, ubx, home = nlp.bounds()
+    seen_violated = 0
+    for trial in range(6):
+        guess = home if trial == 0 else np.clip(home + rng.normal(0.0, 0.8, home.shape), lbx, ubx)
+        for step in sorted({c.step for c in nlp.constraints}):
+            close = seeding._close_lazy(nlp, blocks, step, guess)
+            chosen = {id(c): rows for c, rows in close}
+            for c in nlp.constraints:
+                if not c.lazy or seeding._seed_step(nlp, blocks, c) != step:
+                    continue
+                values = np.array(ca.Function("block", [nlp.x()], [c.expr])(guess)).ravel()
+                if values.min() < 0.0:
+                    seen_violated += 1
+                    assert chosen[id(c)] == tuple(np.flatnonzero(values < seeding.CLOSE_ROW_M2).tolist()), c.label
+                else:
+                    assert id(c) not in chosen, c.label
+    assert seen_violated > 0   # the random guesses did violate some lazy block
