@@ -16,6 +16,7 @@ import numpy as np
 from lgp import geometry, spatial
 from lgp.kinematics import ArmKinematics
 from lgp.logic import Skeleton
+from lgp.nlp.linear_algebra_threads import single_thread_ipopt_blas
 from lgp.problem import Problem
 
 MOVE_ACTIONS = ("move", "move_holding")
@@ -29,6 +30,7 @@ IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
 runs are capped in iterations and in CPU seconds, not in wall-clock seconds: a loaded machine
 (parallel batch workers, the test suite's two workers) then slows a solve down without cutting it
 short."""
+single_thread_ipopt_blas()   # small NLPs: a second BLAS thread only burns CPU (see the module)
 
 
 @dataclass(frozen=True)

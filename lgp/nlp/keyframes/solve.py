@@ -86,9 +86,12 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: float | No
     arms' home configurations, later ones at seeded random perturbations of them. Each step's
     constraints involve only its own and earlier variables, so when every step's small NLP
     succeeds and the lazy rows hold, the step-wise point is feasible for the whole NLP and is
-    returned as it is; otherwise the whole NLP is solved from it. Arm-arm sphere pairs are
-    added lazily: only the pairs a solution brings close are constrained. Past ``deadline``
-    (a ``time.perf_counter()`` value) no further start or lazy round begins.
+    returned as it is. Every start is seeded before any whole NLP is solved: a step-wise seed
+    costs a fraction of a second, a whole solve of a 6-9-step NLP one to three seconds. Only
+    when no seed is feasible is the whole NLP solved, from the seeds in start order, until one
+    solution is feasible. Arm-arm sphere pairs are added lazily: only the pairs a solution
+    brings close are constrained. Past ``deadline`` (a ``time.perf_counter()`` value) no
+    further start, whole solve or lazy round begins.
 
     With ``refine`` (robust mode) a feasible step-wise point is only the start: the whole NLP
     then minimises its cost (the robustness surrogate included) from it, and the result keeps
@@ -98,9 +101,7 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: float | No
     lbx, ubx, x0 = nlp.bounds()
     lazy_rows, lazy_f = _lazy_rows(nlp)
     rng = np.random.default_rng(seed)
-    best = None
-    seed_x, seed_objective = None, float("nan")
-    attempt = 0
+    seeds: list[np.ndarray] = []
     for attempt in range(starts):
         if attempt > 0 and deadline is not None and time.perf_counter() > deadline:
             break   # the planner's time budget is spent: keep what the earlier starts found
@@ -108,15 +109,11 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: float | No
         guess = seed_by_steps(nlp, guess, warm_start=attempt == 0, seed=seed + attempt, collisions=seed_collisions,
                               deadline=deadline)
         if not nlp.violations(guess):  # the step-wise solution already satisfies everything
-            best = (True, -float(_cost_function(nlp)(guess)), guess, [])
-            if refine:
-                seed_x, seed_objective = guess, -best[1]
-                try:
-                    xv, objective = _lazy_solve(nlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline)
-                    if not nlp.violations(xv) and objective < seed_objective:
-                        best = (True, -objective, xv, [])
-                except RuntimeError as err:  # the seed stays the answer
-                    log.info("refining the feasible seed failed: %s", err)
+            return _feasible_seed(nlp, guess, lazy_rows, lazy_f, lbx, ubx, deadline, refine, len(seeds) + 1, t0)
+        seeds.append(guess)
+    best = None
+    for attempt, guess in enumerate(seeds):
+        if attempt > 0 and deadline is not None and time.perf_counter() > deadline:
             break
         try:
             xv, objective = _lazy_solve(nlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline)
@@ -134,8 +131,24 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: float | No
                                 configurations={}, params={}, starts=starts,
                                 solve_time_s=time.perf_counter() - t0)
     feasible, neg_f, xv, violations = best
-    return solution_at(nlp, xv, -neg_f, tuple(violations), feasible, attempt + 1, time.perf_counter() - t0,
-                       seed_x, seed_objective)
+    return solution_at(nlp, xv, -neg_f, tuple(violations), feasible, len(seeds), time.perf_counter() - t0)
+
+
+def _feasible_seed(nlp: KeyframeNlp, guess, lazy_rows, lazy_f, lbx, ubx, deadline, refine: bool, tried: int,
+                   t0: float) -> KeyframeSolution:
+    """The solution at a feasible step-wise seed, refined by the whole NLP in robust mode (kept
+    only if feasible and cheaper)."""
+    objective = float(_cost_function(nlp)(guess))
+    if not refine:
+        return solution_at(nlp, guess, objective, (), True, tried, time.perf_counter() - t0)
+    best_x, best_objective = guess, objective
+    try:
+        xv, refined = _lazy_solve(nlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline)
+        if not nlp.violations(xv) and refined < objective:
+            best_x, best_objective = xv, refined
+    except RuntimeError as err:  # the seed stays the answer
+        log.info("refining the feasible seed failed: %s", err)
+    return solution_at(nlp, best_x, best_objective, (), True, tried, time.perf_counter() - t0, guess, objective)
 
 
 def solution_at(nlp: KeyframeNlp, xv: np.ndarray, objective: float | None = None, violations: tuple = (),
