@@ -9,9 +9,11 @@ farther apart than ``NEAR_M`` are culled before coal is called.
 A plan is walked as pieces: each acting keyframe (with its declared contacts), and every move
 sampled so that no point moves more than ``max_step_m`` between samples (the retreat from the
 previous action and the approach to the next one with those actions' contacts, the rest with
-none). A pair that is not declared fails when it penetrates deeper than
-``Tolerances.penetration_m``; one closer than the clearance is reported as near. At every grasp both
-finger pads must be within ``Tolerances.grasp_gap_m`` of the object.
+none). Along a move only its arm and the object it carries change place: every pair is
+measured at a piece's first sample, later samples measure the pairs of the moving bodies. A
+pair that is not declared fails when it penetrates deeper than ``Tolerances.penetration_m``;
+one closer than the clearance is reported as near. At every grasp both finger pads must be
+within ``Tolerances.grasp_gap_m`` of the object.
 """
 
 from __future__ import annotations
@@ -146,9 +148,11 @@ def _declared(a: _Body, b: _Body, touch, held_by) -> bool:
     return False
 
 
-def _measure(bodies, where, touch, held_by, clearance_m, request, out, support: str) -> float:
-    """Measure every unculled pair of ``bodies`` [(body, T_world)]; returns the smallest
-    undeclared distance [m]."""
+def _measure(bodies, where, touch, held_by, clearance_m, request, out, support: str,
+             moving: frozenset | None = None) -> float:
+    """Measure every unculled pair of ``bodies`` [(body, T_world)], or with ``moving`` (owner
+    names) only the pairs with a body of a moving owner; returns the smallest undeclared
+    distance [m]."""
     centers = np.array([T[:3, :3] @ b.center + T[:3, 3] for b, T in bodies])
     radii = np.array([b.radius for b, _ in bodies])
     gap = np.linalg.norm(centers[:, None] - centers[None], axis=-1) - radii[:, None] - radii[None]
@@ -157,6 +161,8 @@ def _measure(bodies, where, touch, held_by, clearance_m, request, out, support: 
         (a, Ta), (b, Tb) = bodies[i], bodies[j]
         if a.owner == b.owner or (a.group == "static" and b.group == "static"):
             continue
+        if moving is not None and a.owner not in moving and b.owner not in moving:
+            continue   # neither moves along this piece: measured at its first sample
         if {a.group, b.group} <= {"arm", "hand", "base"} and a.owner == b.owner:
             continue
         if (a.group, b.name) == ("base", support) or (b.group, a.name) == ("base", support):
@@ -189,7 +195,9 @@ def check_plan(problem, nlp, solution, paths, clearance_m: float = 0.005, max_st
     out = {"penetrations": [], "near": []}
     smallest, samples, gaps, failures = np.inf, 0, [], []
 
-    def scene(world, where, moving=None, q_moving=None):
+    def scene(world, where, moving=None, q_moving=None, only_moving=False):
+        """Place every body of ``world`` (``moving`` at ``q_moving``) and measure its pairs;
+        ``only_moving``: the pairs of ``moving`` and what it holds."""
         nonlocal smallest, samples
         bodies, tcp = [], {}
         for name, placer in placers.items():
@@ -209,8 +217,9 @@ def check_plan(problem, nlp, solution, paths, clearance_m: float = 0.005, max_st
             bodies += [(b, T_obj @ b.local_T) for b in parts]
         bodies += [(b, b.local_T) for b in static]
         samples += 1
+        owners = frozenset({moving} | {obj for obj, arm in held_by.items() if arm == moving}) if only_moving else None
         smallest = min(smallest, _measure(bodies, where, world.touch, held_by, clearance_m, request, out,
-                                          problem.support))
+                                          problem.support, owners))
         return bodies
 
     for (step, arm), world in sorted(nlp.contact_worlds.items()):
@@ -231,7 +240,7 @@ def check_plan(problem, nlp, solution, paths, clearance_m: float = 0.005, max_st
                 continue
             world = seg.world.at(seg.arm, opening_m=opening, add_touch=touch)
             for k, q in enumerate(dense_samples(piece, reach, max_step_m)):
-                scene(world, f"step {seg.step} {seg.arm} {kind} sample {k}", seg.arm, q)
+                scene(world, f"step {seg.step} {seg.arm} {kind} sample {k}", seg.arm, q, only_moving=k > 0)
     for p in out["penetrations"]:
         failures.append(f"{p.where}: {p.body_a} penetrates {p.body_b} by {-p.distance_m * 1000:.1f} mm")
     return MotionCheck(tuple(failures), tuple(out["penetrations"]), tuple(out["near"]), tuple(gaps), samples,

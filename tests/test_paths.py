@@ -43,3 +43,19 @@ def test_a_clear_straight_line_is_the_path():
         line = np.linspace(middle[0], middle[-1], len(middle))
         steps = np.diff(middle, axis=0)
         assert np.sum(steps ** 2) <= np.sum(np.diff(line, axis=0) ** 2) + 1e-9 or not segment.feasible
+
+
+def test_a_dense_sample_is_found_again_by_its_waypoint_parameter():
+    # the path refinement constrains the spot where a dense check failed: the parameter it
+    # computes for sample i must place point_at on that very sample (reference: dense_samples'
+    # own enumeration), on uneven segments and at their ends
+    from lgp.nlp.paths import dense_samples, point_at, sample_parameter
+
+    rng = np.random.default_rng(3)
+    waypoints = np.cumsum(rng.normal(0.0, 0.3, (5, 7)) * np.array([[1.0], [0.1], [2.0], [0.02], [1.0]]), axis=0)
+    reach = np.full(7, 0.8)
+    samples = dense_samples(waypoints, reach, 0.005)
+    assert len(samples) > 50
+    for i in range(len(samples)):
+        u = sample_parameter(waypoints, reach, 0.005, i)
+        np.testing.assert_allclose(point_at(list(waypoints), u), samples[i], atol=1e-9)

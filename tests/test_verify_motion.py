@@ -1,5 +1,6 @@
 """The dense mesh walk of a plan (lgp.verify_motion): a clean plan passes with touching grasps,
-and planted faults (an arm through the table, an open grasp, an object inside another) fail."""
+and planted faults (an arm through the table, a carried tool through it mid-move, an open grasp,
+an object inside another) fail."""
 
 import dataclasses
 
@@ -55,6 +56,37 @@ def test_an_arm_driven_through_the_table_is_caught(plan):
     check = check_plan(problem, nlp, solution, planted)
     assert any(p.body_b == "table" or p.body_a == "table" for p in check.penetrations)
     assert any("penetrates" in f for f in check.failures)
+
+
+@pytest.fixture(scope="module")
+def tool_plan():
+    """The TT+SF(M) plan of a bottle on the mat (the tool is carried): (problem, nlp, solution, paths)."""
+    problem = bottle.problem(bottle_on="mat", arms=1)
+    config = PlannerConfig(forbid=frozenset({"GT", "PT", "FT"}))
+    functions = {arm.name: keyframes.ArmFunctions(arm) for arm in problem.arms}
+    skeleton = next(s for s in enumerate_skeletons(problem.initial, problem.goal, problem.actions, 8)
+                    if s.strategy(problem.tag_order) == "TT+SF(M)")
+    choices, reason = force_choices(problem, skeleton, config)
+    assert not reason
+    nlp = keyframes.build(problem, skeleton, functions, choices, clearance_m=config.clearance_m)
+    solution = keyframes.solve(nlp)
+    assert solution.success, solution.violations[:3]
+    return problem, nlp, solution, plan_paths(nlp, solution)
+
+
+def test_a_carried_tool_driven_through_the_table_mid_move_is_caught(tool_plan):
+    # mid-move only the moving arm's pairs and its load's are re-measured: the load must be among them
+    problem, nlp, solution, paths = tool_plan
+    k = next(i for i, seg in enumerate(paths) if nlp.skeleton.actions[seg.step].name == "move_holding")
+    segment = paths[k]
+    middle = (segment.retreat_end + segment.approach_start) // 2
+    assert 0 < middle < len(segment.waypoints) - 1
+    dipped = segment.waypoints.copy()
+    dipped[middle] = np.array([0.024, 0.07, 0.052, -2.84, 0.027, 2.11, 1.24])   # the shaft ~2 cm into the table
+    planted = paths[:k] + (dataclasses.replace(segment, waypoints=dipped),) + paths[k + 1:]
+    check = check_plan(problem, nlp, solution, planted)
+    assert any({"tool/shaft", "table"} == {p.body_a, p.body_b} for p in check.penetrations)
+    assert all("tool/" in p.body_a + p.body_b for p in check.penetrations)   # the arm itself stays clear
 
 
 def test_an_open_hand_at_a_grasp_is_caught(plan):

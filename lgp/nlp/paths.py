@@ -84,14 +84,41 @@ def reach_bounds_m(arm) -> np.ndarray:
     return np.array([sum(offsets[i + 1:]) + REACH_EXTRA_M for i in range(len(offsets))])
 
 
+def _segment_counts(waypoints: np.ndarray, reach_m: np.ndarray, max_step_m: float) -> list[int]:
+    """Per segment of ``waypoints``, the sub-steps that keep every point's motion within
+    ``max_step_m`` [m] (bound: Σ |Δq_i| reach_i)."""
+    return [max(1, int(np.ceil(float(np.abs(b - a) @ reach_m) / max_step_m)))
+            for a, b in zip(waypoints[:-1], waypoints[1:], strict=True)]
+
+
 def dense_samples(waypoints: np.ndarray, reach_m: np.ndarray, max_step_m: float) -> np.ndarray:
     """Configurations along the piecewise-linear path ``waypoints`` (T, nq) such that no point
     moves more than ``max_step_m`` [m] between consecutive ones (bound: Σ |Δq_i| reach_i)."""
     out = [waypoints[0]]
-    for a, b in zip(waypoints[:-1], waypoints[1:], strict=True):
-        n = max(1, int(np.ceil(float(np.abs(b - a) @ reach_m) / max_step_m)))
+    for a, b, n in zip(waypoints[:-1], waypoints[1:], _segment_counts(waypoints, reach_m, max_step_m), strict=True):
         out += [a + (b - a) * k / n for k in range(1, n + 1)]
     return np.stack(out)
+
+
+def sample_parameter(waypoints: np.ndarray, reach_m: np.ndarray, max_step_m: float, index: int) -> float:
+    """Where dense sample ``index`` of ``dense_samples(waypoints, ...)`` lies on the path, as the
+    waypoint parameter u in [0, 1] (waypoint i at u = i / (T − 1), linear within a segment)."""
+    counts = _segment_counts(waypoints, reach_m, max_step_m)
+    if index <= 0:
+        return 0.0
+    ends = np.cumsum(counts)
+    segment = int(np.searchsorted(ends, index))
+    before = int(ends[segment - 1]) if segment > 0 else 0
+    return (segment + (index - before) / counts[segment]) / len(counts)
+
+
+def point_at(path: list, u: float):
+    """The point of the piecewise-linear ``path`` (a list of configurations, numbers or CasADi
+    expressions) at the waypoint parameter ``u`` in [0, 1]."""
+    segments = len(path) - 1
+    k = min(int(u * segments), segments - 1)
+    t = u * segments - k
+    return path[k] + (path[k + 1] - path[k]) * t
 
 
 def numeric_world(nlp: KeyframeNlp, world: collision.World, x_value) -> collision.World:
@@ -181,8 +208,10 @@ def _solve_segment(nlp, step, label, arm, ends, world, touches, waypoints, seed,
                             ((f"{worst[0]} on the {where} at dense sample {worst[1]}", -worst[2]),), opening, checks,
                             touches)
     violations: tuple = ()
+    failing: list[float] = []   # waypoint parameters u of the dense samples that failed
     for refinement in range(REFINEMENTS + 1):
-        samples = dense_samples(np.stack([a] + interior + [b]), reach, max_step_m)
+        middle = np.stack([a] + interior + [b])
+        samples = dense_samples(middle, reach, max_step_m)
         checks += len(samples)
         worst = _dense_violation(*middle_rows, samples)
         if worst is None:
@@ -190,7 +219,9 @@ def _solve_segment(nlp, step, label, arm, ends, world, touches, waypoints, seed,
         violations = ((f"{worst[0]} at dense sample {worst[1]} of {len(samples)}", -worst[2]),)
         if refinement == REFINEMENTS:
             break
-        interior = _solve_interior(nlp, world, step, label, arm, a, b, max(waypoints - 2, 1) * 2 ** refinement, seed)
+        failing.append(sample_parameter(middle, reach, max_step_m, worst[1]))
+        interior = _solve_interior(nlp, world, step, label, arm, a, b, max(waypoints - 2, 1) * 2 ** refinement, seed,
+                                   list(middle), failing)
     return _segment(step, arm, head, interior, tail, False, violations, opening, checks, touches)
 
 
@@ -200,18 +231,23 @@ def _segment(step, arm, head, interior, tail, feasible, violations, opening, che
                        len(waypoints) - len(tail), touches)
 
 
-def _solve_interior(nlp, world, step, label, arm, a, b, n: int, seed: int):
-    """``n`` interior configurations between ``a`` and ``b`` clear of ``world`` (or None)."""
+def _solve_interior(nlp, world, step, label, arm, a, b, n: int, seed: int, previous: list, failing: list[float]):
+    """``n`` interior configurations between ``a`` and ``b`` clear of ``world``, starting from the
+    ``previous`` path (resampled), with the collision rows at every waypoint, at every segment's
+    midpoint and at the ``failing`` waypoint parameters (where an earlier path's dense check
+    failed: the NLP then cannot leave that spot unchecked again)."""
     f = nlp.functions[arm]
     path_nlp = KeyframeNlp(nlp.problem, nlp.skeleton, nlp.functions, clearance_m=nlp.clearance_m)
     path = [ca.DM(a)]
     for k in range(1, n + 1):
-        guess = a + (b - a) * k / (n + 1)
+        guess = np.clip(point_at(previous, k / (n + 1)), f.lower, f.upper)
         path.append(path_nlp.variable(f"q_{arm}_w{k}_s{step}", f.arm.nq, f.lower, f.upper, guess))
     path.append(ca.DM(b))
-    # rows at every waypoint and at the midpoint of every segment (motion between waypoints)
+    # rows at every waypoint, at the midpoint of every segment (motion between waypoints) and
+    # where earlier paths failed
     checked = [(f"waypoint {k}", path[k]) for k in range(1, n + 1)]
     checked += [(f"segment {k} midpoint", (path[k] + path[k + 1]) / 2) for k in range(n + 1)]
+    checked += [(f"failed spot u={u:.3f}", point_at(path, u)) for u in failing]
     for where, q_k in checked:
         k_world = world.at(arm, q_k)
         for name, expr, lazy in collision.collision_rows(nlp.problem, nlp.functions, k_world, (arm,),

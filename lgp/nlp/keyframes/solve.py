@@ -10,7 +10,7 @@ import time
 import casadi as ca
 import numpy as np
 
-from lgp.nlp.keyframes.nlp import IPOPT_OPTIONS, KeyframeNlp, KeyframeSolution
+from lgp.nlp.keyframes.nlp import CONSTRAINT_TOLERANCE, IPOPT_OPTIONS, KeyframeNlp, KeyframeSolution
 from lgp.nlp.keyframes.seeding import seed_by_steps, stacked_rows
 
 log = logging.getLogger(__name__)
@@ -60,8 +60,11 @@ def _cost_function(nlp: KeyframeNlp) -> ca.Function:
 
 
 def _lazy_solve(nlp: KeyframeNlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline):
-    """(x, objective): the whole NLP from ``guess``, adding the lazy rows a solution comes close
-    to (``LAZY_ROUNDS`` re-solves at most, none begun past ``deadline``)."""
+    """(x, objective): the whole NLP from ``guess``, with the lazy rows the guess comes close to;
+    while a solution violates a lazy row, the rows it comes close to join and the NLP is solved
+    again from it (``LAZY_ROUNDS`` re-solves at most, none begun past ``deadline``). A solution
+    that only comes close to lazy rows it meets is kept: re-solving would rebuild the solver
+    (its Hessian) to return the same point."""
     active: list[int] = _close_rows(lazy_f, guess, [])
     for round_ in range(LAZY_ROUNDS + 1):
         if round_ > 0 and deadline is not None and time.perf_counter() > deadline:
@@ -70,7 +73,10 @@ def _lazy_solve(nlp: KeyframeNlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline):
         xv = np.clip(xv, lbx, ubx)   # IPOPT may relax bounds by ~1e-8
         if lazy_f is None:
             break
-        close = _close_rows(lazy_f, xv, active)
+        values = np.array(lazy_f(xv)).ravel()
+        if np.all(values >= -CONSTRAINT_TOLERANCE):
+            break
+        close = sorted(set(np.flatnonzero(values < LAZY_ACTIVATION_M2).tolist()) - set(active))
         if not close:
             break
         active += close
