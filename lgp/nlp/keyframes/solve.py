@@ -43,14 +43,33 @@ def _close_rows(lazy_f, x_value, active: list[int]) -> list[int]:
     return sorted(set(close.tolist()) - set(active))
 
 
+def _hessian_without(nlp: KeyframeNlp, g_eager: ca.SX, n_rows: int) -> ca.Function:
+    """The Lagrangian's Hessian for IPOPT (``hess_lag``: x, p, λ_f, λ_g -> its upper triangle) with
+    the curvature of the cost and the eager rows only: the lazy rows (squared sphere distances,
+    ``n_rows`` − ``g_eager.numel()`` of them, last) enter with their Jacobian but not their
+    second derivatives. Their exact second derivatives through the arms' forward kinematics made
+    CasADi's solver construction take 0.4-1 s per solve of a few hundred active rows (three
+    quarters of it); without them IPOPT needs about a third more iterations, and the construction
+    costs what the eager rows cost."""
+    x = nlp.x()
+    lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", n_rows)
+    lagrangian = lam_f * nlp.cost + ca.dot(lam_g[:g_eager.numel()], g_eager)
+    hessian = ca.hessian(lagrangian, x)[0]
+    return ca.Function("nlp_hess_l", [x, ca.SX.sym("p", 0), lam_f, lam_g], [ca.triu(hessian)])
+
+
 def _solve_once(nlp: KeyframeNlp, lazy_rows, active_rows: list[int], guess, lbx, ubx):
+    """(x, objective) of one IPOPT run on the eager rows and the ``active_rows`` of the lazy ones."""
     eager = [c for c in nlp.constraints if not c.lazy]
     g, lo, hi = stacked_rows(eager)
+    options = IPOPT_OPTIONS
     if active_rows:
+        g_eager = g
         g = ca.vertcat(g, lazy_rows[active_rows])
         lo = np.concatenate([lo, np.zeros(len(active_rows))])
         hi = np.concatenate([hi, np.full(len(active_rows), np.inf)])
-    solver = ca.nlpsol("keyframes", "ipopt", {"x": nlp.x(), "f": nlp.cost, "g": g}, IPOPT_OPTIONS)
+        options = {**IPOPT_OPTIONS, "hess_lag": _hessian_without(nlp, g_eager, g.numel())}
+    solver = ca.nlpsol("keyframes", "ipopt", {"x": nlp.x(), "f": nlp.cost, "g": g}, options)
     out = solver(x0=guess, lbx=lbx, ubx=ubx, lbg=lo, ubg=hi)
     return np.array(out["x"]).ravel(), float(out["f"])
 
