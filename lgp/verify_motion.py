@@ -153,23 +153,32 @@ def _measure(bodies, where, touch, held_by, clearance_m, request, out, support: 
     """Measure every unculled pair of ``bodies`` [(body, T_world)], or with ``moving`` (owner
     names) only the pairs with a body of a moving owner; returns the smallest undeclared
     distance [m]."""
-    centers = np.array([T[:3, :3] @ b.center + T[:3, 3] for b, T in bodies])
+    Ts = np.stack([T for _, T in bodies])
+    centers = np.einsum("nij,nj->ni", Ts[:, :3, :3], np.stack([b.center for b, _ in bodies])) + Ts[:, :3, 3]
     radii = np.array([b.radius for b, _ in bodies])
     gap = np.linalg.norm(centers[:, None] - centers[None], axis=-1) - radii[:, None] - radii[None]
     smallest = np.inf
-    for i, j in zip(*np.nonzero(np.triu(gap < NEAR_M, 1)), strict=True):
-        (a, Ta), (b, Tb) = bodies[i], bodies[j]
-        if a.owner == b.owner or (a.group == "static" and b.group == "static"):
-            continue
-        if moving is not None and a.owner not in moving and b.owner not in moving:
-            continue   # neither moves along this piece: measured at its first sample
-        if {a.group, b.group} <= {"arm", "hand", "base"} and a.owner == b.owner:
-            continue
+    placed: dict[int, coal.Transform3s] = {}   # each body's coal placement, made once per scene
+
+    def placement(k: int) -> coal.Transform3s:
+        if k not in placed:
+            placed[k] = coal_transform(Ts[k])
+        return placed[k]
+
+    codes: dict[str, int] = {}
+    owner = np.array([codes.setdefault(b.owner, len(codes)) for b, _ in bodies])
+    static = np.array([b.group == "static" for b, _ in bodies])
+    candidates = np.triu(gap < NEAR_M, 1) & (owner[:, None] != owner[None]) & ~(static[:, None] & static[None])
+    if moving is not None:   # neither body moves along this piece: measured at its first sample
+        mover = np.array([b.owner in moving for b, _ in bodies])
+        candidates &= mover[:, None] | mover[None]
+    for i, j in zip(*np.nonzero(candidates), strict=True):
+        (a, _), (b, _) = bodies[i], bodies[j]
         if (a.group, b.name) == ("base", support) or (b.group, a.name) == ("base", support):
             continue   # an arm's base stands on the support
         resting = all(x.group in ("static", "object") and x.owner not in held_by for x in (a, b))
         result = coal.DistanceResult()
-        d = float(coal.distance(a.shape, coal_transform(Ta), b.shape, coal_transform(Tb), request, result))
+        d = float(coal.distance(a.shape, placement(i), b.shape, placement(j), request, result))
         declared = _declared(a, b, touch, held_by)
         if declared:
             if d < -TOLERANCES.declared_penetration_m:
