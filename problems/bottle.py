@@ -154,6 +154,15 @@ def _task_wrench(inputs):
 CAP_GRASP_DEPTH_M = 0.005
 """TCP below the cap's top for a grasp of the cap [m]: the fingertips (``FINGERTIP_BEYOND_TCP_M``
 past the TCP) then stay 5.5 mm above the neck's top face."""
+NECK_GRASP_BELOW_TOP_M = 0.02
+"""A pick's grasp of the bottle: TCP below the neck's top [m]."""
+FIXTURE_GRASP_BELOW_TOP_M = 0.045
+"""A robot fixture's grasp of the bottle: TCP below the neck's top [m], lower than a pick's so
+that a second hand on the cap keeps clear of it: a palm on the cap puts that hand's open
+fingertips ``PALM_BEYOND_TCP_M`` (37 mm) below the cap's top, 17 mm below the neck's top,
+where a grasp 20 mm down has its pads."""
+"""TCP below the cap's top for a grasp of the cap [m]: the fingertips (``FINGERTIP_BEYOND_TCP_M``
+past the TCP) then stay 5.5 mm above the neck's top face."""
 
 
 def _tcp_in_lid(kind: str, p: BottleParams, arm: str = ""):
@@ -220,7 +229,7 @@ def _fixture_chain(fixture: str, p: BottleParams, effort: np.ndarray, stands_on:
     # the vise closes along world y (jaw frame), a side grasp approaching along x; an arm's grasp
     # frame is its actual tool frame once the NLP has one
     side = spatial.compose(spatial.translation(np.array([0.0, 0.0, -lid_height])),
-                           common.side_grasp(p.bottle_height_m - 0.02, 0.0))
+                           common.side_grasp(p.bottle_height_m - FIXTURE_GRASP_BELOW_TOP_M, 0.0))
     if fixture == "vise":
         jaws = constant_pose(spatial.compose(spatial.translation(np.array([0.0, 0.0, -lid_height])),
                                              common.side_grasp(VISE_JAW_SIZE_M[2] / 2, 0.0)))  # jaws' centre
@@ -276,7 +285,7 @@ LIFTED_MASS = {"bottle": "bottle_mass", "tool": "tool_mass", "cap": "cap_mass"}
 def _lift_chain(arm: str, obj: str, p: BottleParams, effort: np.ndarray) -> Chain:
     """Picking ``obj``: the grasp and the arm hold its weight (task frame: the object's own,
     origin on its axis at its base, or the lid for the cap; z up; the weight acts along the axis)."""
-    grasp = {"bottle": common.side_grasp(p.bottle_height_m - 0.02, 0.0),
+    grasp = {"bottle": common.side_grasp(p.bottle_height_m - NECK_GRASP_BELOW_TOP_M, 0.0),
              "tool": common.top_grasp(p.tool_length_m - 0.02, 0.0),
              "cap": common.top_grasp(-CAP_GRASP_DEPTH_M, 0.0)}[obj]
     width = {"bottle": "neck_width", "tool": "tool_width", "cap": "cap_width"}[obj]
@@ -543,8 +552,9 @@ def _keyframe(act: GroundAction, p: BottleParams, scene: dict):
 
     def grasp_target(ctx, obj_name):
         if obj_name == "bottle":
+            below_top = FIXTURE_GRASP_BELOW_TOP_M if act.name == "robot_fixture" else NECK_GRASP_BELOW_TOP_M
             return spatial.compose(ctx.object_pose("bottle"),
-                                   common.side_grasp(p.bottle_height_m - 0.02, ctx.param("grasp_yaw")))
+                                   common.side_grasp(p.bottle_height_m - below_top, ctx.param("grasp_yaw")))
         if obj_name == "tool":
             return spatial.compose(ctx.object_pose("tool"),
                                    common.top_grasp(p.tool_length_m - 0.02, ctx.param("grasp_yaw")))
