@@ -6,7 +6,8 @@ constraint rows whenever every move in it reaches its arm's next keyframe inside
 (:func:`closed_prefix_ends`; a move whose keyframe lies beyond would leave the arm where it was, a
 constraint the whole NLP does not have). So a prefix the solver cannot satisfy from the same
 starts rules out every skeleton that begins with the same actions: :class:`Conflict` ``rules_out``
-them, and the planner records them ``pruned_by_conflict``.
+them, and the planner records them ``pruned_by_conflict`` and defers them: each still gets its
+own NLP once the search has nothing else to try (``lgp.planner``).
 
 The analysis is lazy (:class:`ConflictStore`): a failed skeleton is only noted, with the earliest
 step a violated constraint belongs to. Its prefixes are re-solved when a later skeleton begins

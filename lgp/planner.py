@@ -27,6 +27,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 from lgp.conflicts import Conflict, ConflictStore
@@ -71,8 +72,12 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
     cap = config.max_length if config.max_length is not None else (FIRST_HORIZON if config.mode == "best" else None)
     longest, proof = 0, None
     failed_skeletons: list[tuple[str, ...]] = []   # cost an NLP and failed: later ones unlike them go first
-    for skeleton in away_from_failures(enumerate_skeletons(problem.initial, problem.goal, problem.actions, cap,
-                                                           config.forbid, config.allow), failed_skeletons):
+    deferred: list[Skeleton] = []   # ruled out by a learned conflict: solved on their own at the end
+    retrying: set[tuple[str, ...]] = set()
+    main_done = [False]   # set when the force proof ends the search's own skeletons
+    for skeleton in _then_deferred(away_from_failures(enumerate_skeletons(
+            problem.initial, problem.goal, problem.actions, cap, config.forbid, config.allow), failed_skeletons),
+            deferred, retrying, main_done):
         if time.perf_counter() - t_start > config.time_budget_s:
             records.append(SkeletonRecord("-", (), "skipped", "time budget exhausted"))
             break
@@ -86,8 +91,11 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
                 records.append(SkeletonRecord("-", (), "skipped", "time budget exhausted"))
                 break
             if proof.proves_infeasible:
-                break
-        longest = len(skeleton)
+                if not deferred:
+                    break
+                main_done[0] = True   # nothing longer can work: only the deferred skeletons are left
+                continue
+        longest = max(longest, len(skeleton))
         strategy = skeleton.strategy(problem.tag_order)
         signature = _signature(skeleton, arm_names) if config.mode == "best" else strategy
         if best is not None and config.mode == "first":
@@ -96,9 +104,11 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
             break  # nothing longer can beat a zero-cost plan
         if signature in solved_signatures:
             continue
-        conflict = conflicts.ruling_out(skeleton)
+        retried = skeleton.names in retrying
+        conflict = None if retried else conflicts.ruling_out(skeleton)
         if conflict is not None:
             records.append(SkeletonRecord(strategy, skeleton.names, "pruned_by_conflict", conflict.describe()))
+            deferred.append(skeleton)
             continue
         cap_tries = config.nlp_tries_per_strategy
         if cap_tries is not None and nlp_failures.get(signature, 0) >= cap_tries:
@@ -115,11 +125,12 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         t_nlp = time.perf_counter()
         try:
             sigmas = surrogate_sigmas(problem, skeleton, choices, config) if config.robust else None
-            learned = _learn_conflict(conflicts, problem, skeleton, functions, choices, sigmas, config,
-                                      t_start + config.time_budget_s, times)
+            learned = None if retried else _learn_conflict(conflicts, problem, skeleton, functions, choices, sigmas,
+                                                           config, t_start + config.time_budget_s, times)
             if learned is not None:
                 records.append(SkeletonRecord(strategy, skeleton.names, "pruned_by_conflict", learned.describe(),
                                               time_s=time.perf_counter() - t_sk))
+                deferred.append(skeleton)
                 continue
             t_nlp = time.perf_counter()   # the analysis' seconds are times["conflicts"]
             nlp = keyframes.build(problem, skeleton, functions, choices, sigmas, clearance_m=config.clearance_m)
@@ -217,6 +228,22 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
                       refinement=best.refinement)
 
 
+def _then_deferred(skeletons: Iterator[Skeleton], deferred: list[Skeleton], retrying: set[tuple[str, ...]],
+                   main_done: list[bool]) -> Iterator[Skeleton]:
+    """``skeletons`` (until ``main_done[0]`` is set), then those a learned conflict deferred
+    meanwhile (their names join ``retrying``): a conflict is a local solver's verdict on a prefix,
+    so a skeleton it rules out still gets its own NLP once the search has nothing else to try,
+    within the time budget."""
+    for skeleton in skeletons:
+        if main_done[0]:
+            break
+        yield skeleton
+    while deferred:
+        skeleton = deferred.pop(0)
+        retrying.add(skeleton.names)
+        yield skeleton
+
+
 @dataclass(frozen=True)
 class _Candidate:
     """The best plan so far: a solved, verified (and, with replay, simulated) skeleton."""
@@ -234,7 +261,7 @@ class _Candidate:
 
 def _exhausted_reason(cap: int | None, longest: int, proof, records: list, learned: int) -> str:
     """Why a search that kept within its time budget found no plan (and how many skeletons learned
-    conflicts ruled out)."""
+    conflicts deferred: each then failed its own NLP too)."""
     if cap is not None:
         reason = f"no skeleton up to {cap} steps is feasible"
     elif proof is not None and proof.proves_infeasible:
@@ -243,7 +270,8 @@ def _exhausted_reason(cap: int | None, longest: int, proof, records: list, learn
     else:
         reason = f"no skeleton of any length is feasible (the skeleton space ends at {longest} steps)"
     ruled_out = sum(r.outcome == "pruned_by_conflict" for r in records)
-    return reason + (f"; {ruled_out} skeletons ruled out by {learned} learned conflicts" if ruled_out else "")
+    return reason + (f"; {ruled_out} skeletons were deferred by {learned} learned conflicts and failed on their own"
+                     if ruled_out else "")
 
 
 def _learn_conflict(conflicts: ConflictStore, problem, skeleton, functions, choices, sigmas,

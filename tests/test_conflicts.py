@@ -123,10 +123,29 @@ def test_a_conflict_learned_from_an_unreachable_pick_prunes_every_skeleton_that_
     assert pruned and all(r.actions[:2] == learned for r in pruned)
     assert all("its first 2 steps (move(arm0) -> pick(arm0, bottle, table)) failed the keyframe NLP alone"
                in r.reason for r in pruned)
-    # GT+SF(M) is given up after one NLP failure: its other skeletons (12 steps, the bottle moved
-    # twice) are ruled out, and the search ends with the skeleton space, not the time budget
-    assert len(failed) == 1 and len(pruned) >= 2 and {r.strategy for r in pruned} == {"GT+SF(M)"}
-    assert "skeleton space ends" in result.reason and "ruled out by 1 learned conflicts" in result.reason
+    # GT+SF(M)'s other skeletons (12 steps, the bottle moved twice) are deferred by the conflict,
+    # then each gets its own NLP, which fails too (the pick is out of reach), and the search ends
+    # with the skeleton space, not the time budget
+    assert len(pruned) >= 2 and {r.strategy for r in pruned} == {"GT+SF(M)"}
+    assert {r.actions for r in pruned} <= {r.actions for r in failed[1:]}
+    assert "skeleton space ends" in result.reason
+    assert "deferred by 1 learned conflicts and failed on their own" in result.reason
+
+
+def test_a_skeleton_a_conflict_rules_out_still_gets_its_own_nlp(monkeypatch):
+    # a conflict is a local solver's verdict: a planted one that rules out the one feasible
+    # skeleton (GT+SF(T), table mu 0.6) only defers it; the plan is still found, after the records
+    # of the deferral
+    from lgp.conflicts import Conflict, ConflictStore
+
+    planted = Conflict(("move(arm0)",), "planted", ("planted",))
+    monkeypatch.setattr(ConflictStore, "ruling_out", lambda self, skeleton: planted)
+    result = solve(bottle.problem(table_mu=0.6, arms=1), PlannerConfig(allow=frozenset({"GT", "SF(T)"}),
+                                                                       paths=False))
+    assert result.found and result.strategy == "GT+SF(T)"
+    outcomes = [(r.outcome, r.actions) for r in result.records]
+    solved = next(i for i, (o, _) in enumerate(outcomes) if o == "solved")
+    assert ("pruned_by_conflict", outcomes[solved][1]) in outcomes[:solved]
 
 
 def _skeleton(*labels: str) -> Skeleton:

@@ -80,11 +80,10 @@ def _cost_function(nlp: KeyframeNlp) -> ca.Function:
 
 def _lazy_solve(nlp: KeyframeNlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline):
     """(x, objective): the whole NLP from ``guess``, with the lazy rows the guess comes close to;
-    while a solution violates a lazy row that was not in its NLP, the rows it comes close to join
-    and the NLP is solved again from it (``LAZY_ROUNDS`` re-solves at most, none begun past
-    ``deadline``). A solution that only comes close to lazy rows it meets is kept (re-solving
-    would rebuild the solver, its Hessian, to return the same point); one that violates only rows
-    its NLP held is returned as it is (IPOPT saw them and could not meet them)."""
+    while a solution violates a lazy row, the rows it comes close to join and the NLP is solved
+    again from it (``LAZY_ROUNDS`` re-solves at most, none begun past ``deadline``). A solution
+    that only comes close to lazy rows it meets is kept: re-solving would rebuild the solver
+    (its Hessian) to return the same point."""
     active: list[int] = _close_rows(lazy_f, guess, [])
     for round_ in range(LAZY_ROUNDS + 1):
         if round_ > 0 and deadline is not None and time.perf_counter() > deadline:
@@ -94,8 +93,7 @@ def _lazy_solve(nlp: KeyframeNlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline):
         if lazy_f is None:
             break
         values = np.array(lazy_f(xv)).ravel()
-        violated = set(np.flatnonzero(~(values >= -CONSTRAINT_TOLERANCE)).tolist())
-        if violated <= set(active):   # none, or only rows IPOPT saw and could not meet: more rows cannot help
+        if np.all(values >= -CONSTRAINT_TOLERANCE):
             break
         close = sorted(set(np.flatnonzero(values < LAZY_ACTIVATION_M2).tolist()) - set(active))
         if not close:
