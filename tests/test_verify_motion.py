@@ -20,20 +20,23 @@ from problems import bottle
 from problems.scenarios import build_problem, load_scenarios
 
 
-@pytest.fixture(scope="module")
-def plan():
-    """The GT+SF(M) plan of a bottle on the mat: (problem, nlp, solution, paths)."""
-    problem = bottle.problem(bottle_on="mat", arms=1)
-    config = PlannerConfig()
+def _planned(problem, config: PlannerConfig, strategy: str, max_length: int):
+    """(problem, nlp, solution, paths) of the first ``strategy`` skeleton up to ``max_length``."""
     functions = {arm.name: keyframes.ArmFunctions(arm) for arm in problem.arms}
-    skeleton = next(s for s in enumerate_skeletons(problem.initial, problem.goal, problem.actions, 4)
-                    if s.strategy(problem.tag_order) == "GT+SF(M)")
+    skeleton = next(s for s in enumerate_skeletons(problem.initial, problem.goal, problem.actions, max_length)
+                    if s.strategy(problem.tag_order) == strategy)
     choices, reason = force_choices(problem, skeleton, config)
     assert not reason
     nlp = keyframes.build(problem, skeleton, functions, choices, clearance_m=config.clearance_m)
     solution = keyframes.solve(nlp)
     assert solution.success, solution.violations[:3]
     return problem, nlp, solution, plan_paths(nlp, solution)
+
+
+@pytest.fixture(scope="module")
+def plan():
+    """The GT+SF(M) plan of a bottle on the mat: (problem, nlp, solution, paths)."""
+    return _planned(bottle.problem(bottle_on="mat", arms=1), PlannerConfig(), "GT+SF(M)", 4)
 
 
 def test_clean_plan_passes_with_touching_pads(plan):
@@ -61,17 +64,8 @@ def test_an_arm_driven_through_the_table_is_caught(plan):
 @pytest.fixture(scope="module")
 def tool_plan():
     """The TT+SF(M) plan of a bottle on the mat (the tool is carried): (problem, nlp, solution, paths)."""
-    problem = bottle.problem(bottle_on="mat", arms=1)
-    config = PlannerConfig(forbid=frozenset({"GT", "PT", "FT"}))
-    functions = {arm.name: keyframes.ArmFunctions(arm) for arm in problem.arms}
-    skeleton = next(s for s in enumerate_skeletons(problem.initial, problem.goal, problem.actions, 8)
-                    if s.strategy(problem.tag_order) == "TT+SF(M)")
-    choices, reason = force_choices(problem, skeleton, config)
-    assert not reason
-    nlp = keyframes.build(problem, skeleton, functions, choices, clearance_m=config.clearance_m)
-    solution = keyframes.solve(nlp)
-    assert solution.success, solution.violations[:3]
-    return problem, nlp, solution, plan_paths(nlp, solution)
+    return _planned(bottle.problem(bottle_on="mat", arms=1), PlannerConfig(forbid=frozenset({"GT", "PT", "FT"})),
+                    "TT+SF(M)", 8)
 
 
 def test_a_carried_tool_driven_through_the_table_mid_move_is_caught(tool_plan):
