@@ -15,10 +15,11 @@ included); one that fails it is recorded ``verification_failed`` and the search 
 moves are then timed (toppra) and, with ``replay``, the whole plan is simulated in MuJoCo
 (``lgp.sim.plan_replay``): a plan that fails that dynamic check is recorded ``replay_failed`` and
 is not the answer either. A skeleton whose NLP fails is explained where it can be: the shortest
-prefix of it whose NLP fails alone becomes a conflict (``lgp.conflicts``) that prunes every later
-skeleton beginning with it; and within one length, the skeletons least like those that failed go
-first (``lgp.search_order``). A strategy is thus given up only when its skeletons are pruned, by
-the pre-check or a conflict, or the budget ends (``nlp_tries_per_strategy`` is an optional cap).
+prefix of it whose NLP fails alone becomes a conflict (``lgp.conflicts``) that defers every later
+skeleton beginning with it to the end of the search, where each still gets its own NLP; and
+within one length, the skeletons least like those that failed go first (``lgp.search_order``). A
+strategy is thus given up only when its skeletons are pruned by the pre-check or have failed
+their own NLPs, or the budget ends (``nlp_tries_per_strategy`` is an optional cap).
 Every skeleton tried leaves a ``SkeletonRecord`` saying what happened and why.
 """
 
@@ -74,10 +75,9 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
     failed_skeletons: list[tuple[str, ...]] = []   # cost an NLP and failed: later ones unlike them go first
     deferred: list[Skeleton] = []   # ruled out by a learned conflict: solved on their own at the end
     retrying: set[tuple[str, ...]] = set()
-    main_done = [False]   # set when the force proof ends the search's own skeletons
-    for skeleton in _then_deferred(away_from_failures(enumerate_skeletons(
-            problem.initial, problem.goal, problem.actions, cap, config.forbid, config.allow), failed_skeletons),
-            deferred, retrying, main_done):
+    searched = away_from_failures(enumerate_skeletons(problem.initial, problem.goal, problem.actions, cap,
+                                                      config.forbid, config.allow), failed_skeletons)
+    for skeleton in _then_deferred(searched, deferred, retrying):
         if time.perf_counter() - t_start > config.time_budget_s:
             records.append(SkeletonRecord("-", (), "skipped", "time budget exhausted"))
             break
@@ -93,7 +93,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
             if proof.proves_infeasible:
                 if not deferred:
                     break
-                main_done[0] = True   # nothing longer can work: only the deferred skeletons are left
+                searched.close()   # nothing longer can work: only the deferred skeletons are left
                 continue
         longest = max(longest, len(skeleton))
         strategy = skeleton.strategy(problem.tag_order)
@@ -228,16 +228,13 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
                       refinement=best.refinement)
 
 
-def _then_deferred(skeletons: Iterator[Skeleton], deferred: list[Skeleton], retrying: set[tuple[str, ...]],
-                   main_done: list[bool]) -> Iterator[Skeleton]:
-    """``skeletons`` (until ``main_done[0]`` is set), then those a learned conflict deferred
+def _then_deferred(skeletons: Iterator[Skeleton], deferred: list[Skeleton],
+                   retrying: set[tuple[str, ...]]) -> Iterator[Skeleton]:
+    """``skeletons`` (until they end or are closed), then those a learned conflict deferred
     meanwhile (their names join ``retrying``): a conflict is a local solver's verdict on a prefix,
     so a skeleton it rules out still gets its own NLP once the search has nothing else to try,
     within the time budget."""
-    for skeleton in skeletons:
-        if main_done[0]:
-            break
-        yield skeleton
+    yield from skeletons
     while deferred:
         skeleton = deferred.pop(0)
         retrying.add(skeleton.names)

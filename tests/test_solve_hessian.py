@@ -34,7 +34,7 @@ def test_hessian_is_the_cost_and_eager_rows_curvature():
     lazy_rows, _ = solve_module._lazy_rows(nlp)
     n_lazy = 40
     n_rows = g_eager.numel() + n_lazy
-    hess = solve_module._hessian_without(nlp, g_eager, n_rows)
+    hess = solve_module._hessian_without(nlp, n_rows)
 
     rng = np.random.default_rng(0)
     lbx, ubx, x0 = nlp.bounds()

@@ -33,42 +33,52 @@ def _lazy_rows(nlp: KeyframeNlp):
     return rows, ca.Function("lazy", [nlp.x()], [rows])
 
 
-def _close_rows(lazy_f, x_value, active: list[int]) -> list[int]:
-    """Indices of lazy rows not yet active whose value at ``x_value`` is below
-    ``LAZY_ACTIVATION_M2``."""
-    if lazy_f is None:
-        return []
-    values = np.array(lazy_f(x_value)).ravel()
-    close = np.flatnonzero(values < LAZY_ACTIVATION_M2)
-    return sorted(set(close.tolist()) - set(active))
+def _close_rows(values: np.ndarray, active: list[int]) -> list[int]:
+    """Indices of lazy rows not yet ``active`` whose ``values`` are below ``LAZY_ACTIVATION_M2``."""
+    return sorted(set(np.flatnonzero(values < LAZY_ACTIVATION_M2).tolist()) - set(active))
 
 
-def _hessian_without(nlp: KeyframeNlp, g_eager: ca.SX, n_rows: int) -> ca.Function:
+def _lazy_values(lazy_f, x_value) -> np.ndarray:
+    return np.array(lazy_f(x_value)).ravel()
+
+
+def _eager_rows(nlp: KeyframeNlp):
+    """(rows, lower, upper) of the NLP's eager constraints stacked, built once per NLP."""
+    if "eager rows" not in nlp.cache:
+        nlp.cache["eager rows"] = stacked_rows([c for c in nlp.constraints if not c.lazy])
+    return nlp.cache["eager rows"]
+
+
+def _hessian_without(nlp: KeyframeNlp, n_rows: int) -> ca.Function:
     """The Lagrangian's Hessian for IPOPT (``hess_lag``: x, p, λ_f, λ_g -> its upper triangle) with
     the curvature of the cost and the eager rows only: the lazy rows (squared sphere distances,
-    ``n_rows`` − ``g_eager.numel()`` of them, last) enter with their Jacobian but not their
-    second derivatives. Their exact second derivatives through the arms' forward kinematics made
+    the last ``n_rows`` − (eager rows) of λ_g) enter with their Jacobian but not their second
+    derivatives. Their exact second derivatives through the arms' forward kinematics made
     CasADi's solver construction take 0.4-1 s per solve of a few hundred active rows (three
     quarters of it); without them IPOPT needs about a third more iterations, and the construction
-    costs what the eager rows cost."""
+    costs what the eager rows cost. The eager Hessian is differentiated once per NLP; each lazy
+    round only pads its multipliers."""
     x = nlp.x()
+    if "eager hessian" not in nlp.cache:
+        g_eager = _eager_rows(nlp)[0]
+        lam_f, lam_e = ca.SX.sym("lam_f"), ca.SX.sym("lam_e", g_eager.numel())
+        hessian = ca.hessian(lam_f * nlp.cost + ca.dot(lam_e, g_eager), x)[0]
+        nlp.cache["eager hessian"] = ca.Function("eager_hess_l", [x, lam_f, lam_e], [ca.triu(hessian)])
+    eager = nlp.cache["eager hessian"]
     lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", n_rows)
-    lagrangian = lam_f * nlp.cost + ca.dot(lam_g[:g_eager.numel()], g_eager)
-    hessian = ca.hessian(lagrangian, x)[0]
-    return ca.Function("nlp_hess_l", [x, ca.SX.sym("p", 0), lam_f, lam_g], [ca.triu(hessian)])
+    n_eager = eager.size1_in(2)
+    return ca.Function("nlp_hess_l", [x, ca.SX.sym("p", 0), lam_f, lam_g], [eager(x, lam_f, lam_g[:n_eager])])
 
 
 def _solve_once(nlp: KeyframeNlp, lazy_rows, active_rows: list[int], guess, lbx, ubx):
     """(x, objective) of one IPOPT run on the eager rows and the ``active_rows`` of the lazy ones."""
-    eager = [c for c in nlp.constraints if not c.lazy]
-    g, lo, hi = stacked_rows(eager)
+    g, lo, hi = _eager_rows(nlp)
     options = IPOPT_OPTIONS
     if active_rows:
-        g_eager = g
         g = ca.vertcat(g, lazy_rows[active_rows])
         lo = np.concatenate([lo, np.zeros(len(active_rows))])
         hi = np.concatenate([hi, np.full(len(active_rows), np.inf)])
-        options = {**IPOPT_OPTIONS, "hess_lag": _hessian_without(nlp, g_eager, g.numel())}
+        options = {**IPOPT_OPTIONS, "hess_lag": _hessian_without(nlp, g.numel())}
     solver = ca.nlpsol("keyframes", "ipopt", {"x": nlp.x(), "f": nlp.cost, "g": g}, options)
     out = solver(x0=guess, lbx=lbx, ubx=ubx, lbg=lo, ubg=hi)
     return np.array(out["x"]).ravel(), float(out["f"])
@@ -84,7 +94,7 @@ def _lazy_solve(nlp: KeyframeNlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline):
     again from it (``LAZY_ROUNDS`` re-solves at most, none begun past ``deadline``). A solution
     that only comes close to lazy rows it meets is kept: re-solving would rebuild the solver
     (its Hessian) to return the same point."""
-    active: list[int] = _close_rows(lazy_f, guess, [])
+    active: list[int] = _close_rows(_lazy_values(lazy_f, guess), []) if lazy_f is not None else []
     for round_ in range(LAZY_ROUNDS + 1):
         if round_ > 0 and deadline is not None and time.perf_counter() > deadline:
             break
@@ -92,10 +102,10 @@ def _lazy_solve(nlp: KeyframeNlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline):
         xv = np.clip(xv, lbx, ubx)   # IPOPT may relax bounds by ~1e-8
         if lazy_f is None:
             break
-        values = np.array(lazy_f(xv)).ravel()
+        values = _lazy_values(lazy_f, xv)
         if np.all(values >= -CONSTRAINT_TOLERANCE):
             break
-        close = sorted(set(np.flatnonzero(values < LAZY_ACTIVATION_M2).tolist()) - set(active))
+        close = _close_rows(values, active)
         if not close:
             break
         active += close
