@@ -18,9 +18,9 @@ a local solver's verdict, not a proof of infeasibility.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
+from lgp.deadline import Deadline
 from lgp.logic import Skeleton
 from lgp.nlp import keyframes
 from lgp.problem import Problem
@@ -104,18 +104,18 @@ class ConflictStore:
 
     def explain_before(self, problem: Problem, skeleton: Skeleton, functions: dict, choices: dict,
                        sigmas: dict | None, *, starts: int, seed: int, clearance_m: float, time_per_step_s: float,
-                       deadline: float) -> Conflict | None:
+                       deadline: Deadline) -> Conflict | None:
         """Before ``skeleton``'s NLP: re-solve, shortest first, the prefixes it shares with a noted
         failure that may explain that failure (at most ``MAX_PREFIX_SOLVES`` per failure, prefixes
         seen solving skipped); return the conflict of the first that fails, which rules
         ``skeleton`` out, or None. ``choices`` and ``sigmas`` are ``skeleton``'s (its prefix steps
-        are the failure's). Each solve starts no new IPOPT run after ``time_per_step_s`` per step or
-        past ``deadline`` (``time.perf_counter()``)."""
+        are the failure's). Each solve starts no new IPOPT run after ``time_per_step_s`` CPU seconds per
+        step or past ``deadline``."""
         names = skeleton.names
         for failure in self.failures:
             for k in failure.ends:
                 part_names = names[:k + 1]
-                if failure.solves >= MAX_PREFIX_SOLVES or time.perf_counter() > deadline:
+                if failure.solves >= MAX_PREFIX_SOLVES or deadline.passed():
                     break
                 if len(names) <= k + 1 or part_names != failure.names[:k + 1] or part_names in self.feasible:
                     continue
@@ -125,7 +125,7 @@ class ConflictStore:
                                       {s: v for s, v in (sigmas or {}).items() if s <= k} or None,
                                       clearance_m=clearance_m)
                 result = keyframes.solve(sub, starts=starts, seed=seed,
-                                         deadline=min(deadline, time.perf_counter() + time_per_step_s * len(part)))
+                                         deadline=deadline.within(time_per_step_s * len(part)))
                 if result.success:
                     self.feasible.add(part_names)
                     continue

@@ -32,6 +32,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 
 from lgp.conflicts import Conflict, ConflictStore
+from lgp.deadline import Deadline
 from lgp.errors import ConfigError, LgpError, ModelError
 from lgp.force_reachability import force_reachability
 from lgp.logic import Skeleton, enumerate_skeletons
@@ -125,8 +126,9 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         t_nlp = time.perf_counter()
         try:
             sigmas = surrogate_sigmas(problem, skeleton, choices, config) if config.robust else None
+            budget_end = Deadline(wall_end_s=t_start + config.time_budget_s)
             learned = None if retried else _learn_conflict(conflicts, problem, skeleton, functions, choices, sigmas,
-                                                           config, t_start + config.time_budget_s, times)
+                                                           config, budget_end, times)
             if learned is not None:
                 records.append(SkeletonRecord(strategy, skeleton.names, "pruned_by_conflict", learned.describe(),
                                               time_s=time.perf_counter() - t_sk))
@@ -135,8 +137,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
             t_nlp = time.perf_counter()   # the analysis' seconds are times["conflicts"]
             nlp = keyframes.build(problem, skeleton, functions, choices, sigmas, clearance_m=config.clearance_m)
             solution = keyframes.solve(nlp, starts=config.nlp_starts, seed=config.seed,
-                                       deadline=min(t_start + config.time_budget_s,
-                                                    time.perf_counter() + config.nlp_time_per_step_s * len(skeleton)),
+                                       deadline=budget_end.within(config.nlp_time_per_step_s * len(skeleton)),
                                        refine=config.robust)
         except ModelError as err:
             records.append(SkeletonRecord(strategy, skeleton.names, "not_modelled", str(err)))
@@ -272,7 +273,7 @@ def _exhausted_reason(cap: int | None, longest: int, proof, records: list, learn
 
 
 def _learn_conflict(conflicts: ConflictStore, problem, skeleton, functions, choices, sigmas,
-                    config: PlannerConfig, deadline: float, times: dict) -> Conflict | None:
+                    config: PlannerConfig, deadline: Deadline, times: dict) -> Conflict | None:
     """The conflict, learned from an earlier failure, that rules ``skeleton`` out before its NLP
     (``lgp.conflicts``), or None; seconds to times["conflicts"]."""
     t0 = time.perf_counter()

@@ -26,7 +26,7 @@ class PlannerConfig:
     nlp_tries_per_strategy: int | None = None  # optional cap: skeletons of one strategy sent to the NLP
                                       # before giving up, >= 1; None: a strategy ends only when its skeletons
                                       # are pruned (by the pre-check or a learned conflict) or the budget ends
-    nlp_time_per_step_s: float = 3.0  # no new IPOPT start or lazy round of a skeleton after this x its steps [s]
+    nlp_time_per_step_s: float = 3.0  # no new IPOPT start or lazy round of a skeleton after this x its steps [CPU s]
     paths: bool = True                # plan collision-free joint paths for the chosen plan's moves
     path_waypoints: int = 6           # configurations per path, ends included, >= 2
     clearance_m: float = 0.005        # gap every undeclared pair of bodies keeps in the NLPs [m], >= 0

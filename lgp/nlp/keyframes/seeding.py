@@ -6,11 +6,11 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import time
 
 import casadi as ca
 import numpy as np
 
+from lgp.deadline import Deadline
 from lgp.nlp.keyframes.nlp import CONSTRAINT_TOLERANCE, IPOPT_OPTIONS, Constraint, KeyframeNlp, variable_step
 
 log = logging.getLogger(__name__)
@@ -80,11 +80,11 @@ def _seed_solver(nlp: KeyframeNlp, blocks: dict, step: int, extra: tuple = ()):
 
 
 def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, seed: int = 0,
-                  collisions: bool = True, deadline: float | None = None) -> np.ndarray:
+                  collisions: bool = True, deadline: Deadline | None = None) -> np.ndarray:
     """Improve ``guess`` step by step: solve each step's eager constraints for that step's own
     variables (an IK-like small NLP), the other variables entering as fixed parameters. With
     ``warm_start`` an arm's configuration starts from its previous keyframe's solution. Past
-    ``deadline`` (a ``time.perf_counter()`` value) the remaining steps keep their guess."""
+    ``deadline`` the remaining steps keep their guess."""
     guess = guess.copy()
     rng = np.random.default_rng(seed)
     lbx, ubx, home = nlp.bounds()
@@ -92,7 +92,7 @@ def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, 
     previous: dict[str, tuple[int, int]] = {}
     keyframe_blocks = {f"q_{arm}_s{step}": (step, arm) for step, arm, _ in nlp.keyframes}
     for step in sorted({c.step for c in nlp.constraints}):
-        if deadline is not None and time.perf_counter() > deadline:
+        if deadline is not None and deadline.passed():
             log.info("seeding stopped at step %d: the skeleton's time is spent", step)
             break
         for name, (a, b, _) in blocks.items():
@@ -129,13 +129,13 @@ def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, 
     return guess
 
 
-def _seed_starts(entry, guess, starts, lbx, ubx, step, deadline: float | None = None):
+def _seed_starts(entry, guess, starts, lbx, ubx, step, deadline: Deadline | None = None):
     """(best x of the step's own variables, its largest violation) over ``starts`` (none begun
     past ``deadline`` after the first)."""
     solver, g_value, idx, pidx, lo, hi = entry
     best_x, best_violation = guess[idx], np.inf
     for k, start in enumerate(starts):
-        if k > 0 and deadline is not None and time.perf_counter() > deadline:
+        if k > 0 and deadline is not None and deadline.passed():
             break
         params = np.concatenate([guess[pidx], guess[idx]])
         try:

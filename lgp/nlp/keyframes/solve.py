@@ -10,6 +10,7 @@ import time
 import casadi as ca
 import numpy as np
 
+from lgp.deadline import Deadline
 from lgp.nlp.keyframes.nlp import CONSTRAINT_TOLERANCE, IPOPT_OPTIONS, KeyframeNlp, KeyframeSolution
 from lgp.nlp.keyframes.seeding import seed_by_steps, stacked_rows
 
@@ -96,7 +97,7 @@ def _lazy_solve(nlp: KeyframeNlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline):
     (its Hessian) to return the same point."""
     active: list[int] = _close_rows(_lazy_values(lazy_f, guess), []) if lazy_f is not None else []
     for round_ in range(LAZY_ROUNDS + 1):
-        if round_ > 0 and deadline is not None and time.perf_counter() > deadline:
+        if round_ > 0 and deadline is not None and deadline.passed():
             break
         xv, objective = _solve_once(nlp, lazy_rows, active, guess, lbx, ubx)
         xv = np.clip(xv, lbx, ubx)   # IPOPT may relax bounds by ~1e-8
@@ -113,7 +114,7 @@ def _lazy_solve(nlp: KeyframeNlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline):
     return xv, objective
 
 
-def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: float | None = None,
+def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline | None = None,
           seed_collisions: bool = True, refine: bool = False) -> KeyframeSolution:
     """Solve with IPOPT from ``starts`` seeded initial guesses; keep the best feasible one.
 
@@ -125,7 +126,7 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: float | No
     costs a fraction of a second, a whole solve of a 6-9-step NLP one to three seconds. Only
     when no seed is feasible is the whole NLP solved, from the seeds in start order, until one
     solution is feasible. Arm-arm sphere pairs are added lazily: only the pairs a solution
-    brings close are constrained. Past ``deadline`` (a ``time.perf_counter()`` value) no
+    brings close are constrained. Past ``deadline`` (``lgp.deadline``) no
     further start, whole solve or lazy round begins.
 
     With ``refine`` (robust mode) a feasible step-wise point is only the start: the whole NLP
@@ -138,7 +139,7 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: float | No
     rng = np.random.default_rng(seed)
     seeds: list[np.ndarray] = []
     for attempt in range(starts):
-        if attempt > 0 and deadline is not None and time.perf_counter() > deadline:
+        if attempt > 0 and deadline is not None and deadline.passed():
             break   # the planner's time budget is spent: keep what the earlier starts found
         guess = x0 if attempt == 0 else np.clip(x0 + rng.normal(0.0, 0.6, x0.shape), lbx, ubx)
         guess = seed_by_steps(nlp, guess, warm_start=attempt == 0, seed=seed + attempt, collisions=seed_collisions,
@@ -148,7 +149,7 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: float | No
         seeds.append(guess)
     best = None
     for attempt, guess in enumerate(seeds):
-        if attempt > 0 and deadline is not None and time.perf_counter() > deadline:
+        if attempt > 0 and deadline is not None and deadline.passed():
             break
         try:
             xv, objective = _lazy_solve(nlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline)
