@@ -117,7 +117,7 @@ def _execute(runner: Runner, i: int, step, act, later, path) -> StepReport:
         return execute_vise(runner, i, step, act, t0)
     if name in PLACES:
         runner.watch.declared |= {frozenset((arm, act.args[1])), frozenset((act.args[1], act.args[2]))}
-        runner.fingers[arm] = ("open", 0.04)
+        runner.set_fingers(arm, "open", 0.04)
         body = runner.held.pop(arm, None)
         runner.watch.grasps = [g for g in runner.watch.grasps if g[0] != arm]   # letting go is no slip
         runner.watch.relied = {k: v for k, v in runner.watch.relied.items()

@@ -69,7 +69,7 @@ def execute_move(runner: Runner, i, step, act, later, path, t0) -> StepReport:
     retreat = segment.end_openings_m[0] if segment.end_openings_m[0] is not None else segment.opening_m
     approach = segment.end_openings_m[1] if segment.end_openings_m[1] is not None else segment.opening_m
     if not holding and runner.fingers[arm][0] == "grip":
-        runner.fingers[arm] = ("open", float(retreat))
+        runner.set_fingers(arm, "open", float(retreat))
         runner.refs[arm] = SampledReference.hold(q_now)
         runner.run(config.release_s)
     if np.max(np.abs(q_now - traj.q[0])) > 1e-3:
@@ -94,10 +94,10 @@ def execute_move(runner: Runner, i, step, act, later, path, t0) -> StepReport:
         runner.run(duration - early)
         runner.joint[arm].load = None
     else:
-        runner.fingers[arm] = ("open", float(retreat))
+        runner.set_fingers(arm, "open", float(retreat))
         half = 0.5 * traj.duration_s
         runner.run(half)
-        runner.fingers[arm] = ("open", float(approach))
+        runner.set_fingers(arm, "open", float(approach))
         runner.refs[arm] = ShiftedReference(sampled, int(round(half / runner.dt)))
         runner.run(duration - half)
     runner.refs[arm] = SampledReference.hold(traj.q[-1])
@@ -106,7 +106,7 @@ def execute_move(runner: Runner, i, step, act, later, path, t0) -> StepReport:
 
 
 def close_fingers(runner: Runner, arm: str) -> None:
-    runner.fingers[arm] = ("grip", runner.grip_n)
+    runner.set_fingers(arm, "grip", runner.grip_n)
     runner.refs[arm] = SampledReference.hold(runner.scene.arms[arm].q(runner.data))
     runner.run(runner.config.close_s)
 

@@ -58,21 +58,29 @@ class MujocoReplayConfig:
     finger_kp_n_m: float = 2000.0
     finger_kd_ns_m: float = 20.0
     grip_speed_m_s: float = 0.1
-    """Closing speed limit of each finger while gripping [m/s] (the Franka hand closes at up to
-    0.1 m/s; an unlimited 50 N step on a 15 g finger reaches ~8 m/s over a 10 mm gap and tunnels
-    through a 24 mm nut in a few 1 ms steps)."""
-    grip_speed_gain_ns_m: float = 1000.0
-    """Gain of the speed limit [N·s/m]: the finger force is ``clip(gain (v_max − v), −open_force,
-    grip)``, the full grip once stalled on the object (gain · v_max must exceed the grip)."""
-    sample_every: int = 5
+    """Closing speed of each finger while grasping [m/s] (the Franka hand closes at up to 0.1 m/s;
+    an unlimited 50 N step on a 15 g finger reaches ~8 m/s over a 10 mm gap and tunnels through a
+    24 mm nut in a few 1 ms steps). A grasp moves the finger servo's target inwards at this speed
+    (:class:`lgp.sim.finger_servo.Grasping`)."""
+    grip_stall_m: float = 0.003
+    """A grasping finger that lags its closing target by more than this [m] rests on the object
+    and presses with the grip force (the servo's own lag at 0.1 m/s is kd·v/kp = 1 mm)."""
+    control_every: int = 4
+    """Physics steps per arm control update [-]: each arm's torque is computed from the state
+    every ``control_every`` steps (4 ms at the 1 ms step) and held in between."""
+    sample_every: int = 8
+    """Physics steps per measurement of slips and contacts [-] (a multiple of ``control_every``)."""
 
     def __post_init__(self):
         for name in ("settle_s", "close_s", "release_s", "blend_s", "ramp_s", "twist_s", "hold_s", "unload_s",
-                     "lift_s", "open_force_n", "finger_kp_n_m", "grip_speed_m_s", "grip_speed_gain_ns_m"):
+                     "lift_s", "open_force_n", "finger_kp_n_m", "grip_speed_m_s", "grip_stall_m"):
             if not getattr(self, name) > 0:
                 raise ModelError(f"MujocoReplayConfig.{name} must be > 0, got {getattr(self, name)}")
-        if self.sample_every < 1:
-            raise ModelError(f"MujocoReplayConfig.sample_every must be >= 1, got {self.sample_every}")
+        if self.control_every < 1:
+            raise ModelError(f"MujocoReplayConfig.control_every must be >= 1, got {self.control_every}")
+        if self.sample_every < 1 or self.sample_every % self.control_every:
+            raise ModelError(f"MujocoReplayConfig.sample_every must be a multiple of control_every "
+                             f"({self.control_every}), got {self.sample_every}")
 
 
 @dataclass(frozen=True)

@@ -2,8 +2,10 @@
 
 Each arm tracks its joint reference (:mod:`lgp.sim.replay_reference`) with
 :class:`lgp.sim.control.JointTrackingController`, or its Cartesian impedance controller while it
-twists (:mod:`lgp.sim.replay_twist`); fingers close at most ``grip_speed_m_s``, then press with
-the grip force.
+twists (:mod:`lgp.sim.replay_twist`); both compute a torque every ``control_every`` physics
+steps, held in between (a torque-controlled arm's control period; 4 ms by default). Fingers close
+at ``grip_speed_m_s`` until they rest on the object, then press with the grip force: a servo
+evaluated by MuJoCo at every physics step (:mod:`lgp.sim.finger_servo`).
 
 Judgement per step (thresholds in :class:`lgp.sim.replay_report.ReplayLimits`): the fixtured
 object's base moved (> 2 mm or > 2° from where the twist began); a held or grasped object moved
@@ -26,6 +28,7 @@ import mujoco
 import numpy as np
 
 from lgp.sim.control import JointTrackingController
+from lgp.sim.finger_servo import Grasping, set_finger_servo
 from lgp.sim.replay_reference import SampledReference
 from lgp.sim.replay_report import ContactEvent, MujocoReplayConfig, ReplayFailure, ReplayLimits, StepReport
 from lgp.sim.scene_contacts import pad_geom
@@ -81,6 +84,7 @@ class Runner:
         self.impedance: dict = {}
         self.refs = {}
         self.fingers = {}   # arm -> ("grip", force) | ("open", opening_m)
+        self.grasping: dict[str, Grasping] = {}   # arm -> its closing grasp
         self.held: dict = {}  # arm -> object body id it grips (pick, robot_fixture)
         self.geom_owner = scene.geom_owner
         names = sorted(set(scene.geom_owner))
@@ -97,8 +101,6 @@ class Runner:
         self.lift_body = ""
         self.support = {name: obj.support for name, obj in scene.objects.items()}
         """Object -> the box it stands on (None while carried)."""
-        self.finger_dofs = {name: self.model.jnt_dofadr[[self.model.joint(f"{name}/panda_finger_joint{i}").id
-                                                         for i in (1, 2)]] for name in scene.arms}
 
     # ------------------------------------------------------------------ simulation
     def start(self) -> None:
@@ -108,41 +110,54 @@ class Runner:
             q0 = first.waypoints[0] if first is not None else arm.q_home
             indices.set_q(self.data, q0, float(first.opening_m) if first is not None else 0.04)
             self.refs[arm.name] = SampledReference.hold(q0)
-            self.fingers[arm.name] = ("open", float(first.opening_m) if first is not None else 0.04)
+            self.set_fingers(arm.name, "open", float(first.opening_m) if first is not None else 0.04)
         if self.scene.jaws is not None:
             self.scene.jaws.open(self.data)
         mujoco.mj_forward(self.model, self.data)
         self.run(self.config.settle_s)
 
-    def _fingers(self, name: str) -> None:
-        arm = self.scene.arms[name]
-        mode, value = self.fingers[name]
-        qd = self.data.qvel[self.finger_dofs[name]]
-        if mode == "grip":   # positive ctrl closes; closing speed is -qd
-            force = self.config.grip_speed_gain_ns_m * (self.config.grip_speed_m_s + qd)
-            self.data.ctrl[arm.grip_actuator_ids] = np.minimum(np.maximum(force, -self.config.open_force_n), value)
+    def set_fingers(self, name: str, mode: str, value: float) -> None:
+        """Drive ``name``'s fingers: ``("grip", force [N])`` closes them at ``grip_speed_m_s`` until
+        they rest on the object, then presses with the force; ``("open", opening [m])`` holds each
+        finger at that opening."""
+        self.fingers[name] = (mode, value)
+        ids = self.scene.arms[name].grip_actuator_ids
+        if mode == "grip":
+            self.grasping[name] = Grasping(self._opening_m(name), float(self.data.time), float(value))
+            self.grasping[name].update(self.model, ids, self.config, self.data.time, self._opening_m(name))
             return
-        q = self.data.qpos[arm.finger_qpos_adr]
-        force = self.config.finger_kp_n_m * (q - value) + self.config.finger_kd_ns_m * qd
-        limit = self.config.open_force_n
-        self.data.ctrl[arm.grip_actuator_ids] = np.minimum(np.maximum(force, -limit), limit)
+        self.grasping.pop(name, None)
+        set_finger_servo(self.model, ids, self.config, mode, value)
+
+    def _opening_m(self, name: str) -> float:
+        """The mean opening of ``name``'s two fingers [m]."""
+        return float(self.data.qpos[self.scene.arms[name].finger_qpos_adr].mean())
 
     def run(self, duration_s: float, targets=None) -> None:
-        """Step ``duration_s`` [s]; ``targets(k)`` updates impedance targets at control step k."""
+        """Step ``duration_s`` [s]; ``targets(k)`` updates impedance targets at control step k
+        (k counts physics steps: 0, ``control_every``, ...)."""
         n = int(round(duration_s / self.dt))
-        every = self.config.sample_every
-        for k in range(n):
-            mujoco.mj_step1(self.model, self.data)
+        every, control = self.config.sample_every, self.config.control_every
+        model, data = self.model, self.data
+        k = 0
+        while k < n:
+            mujoco.mj_step1(model, data)   # the torque is computed from the state it is applied at
             if targets is not None:
                 targets(k)
+            for name, grasp in self.grasping.items():
+                grasp.update(model, self.scene.arms[name].grip_actuator_ids, self.config, data.time,
+                             self._opening_m(name))
             for name in self.scene.arms:
                 if name in self.impedance:
-                    self.impedance[name].apply(self.data)
+                    self.impedance[name].apply(data)
                 else:
-                    self.joint[name].apply(self.data, self.refs[name].at(k))
-                self._fingers(name)
-            mujoco.mj_step2(self.model, self.data)
-            if k % every == every - 1 or k == n - 1:
+                    self.joint[name].apply(data, self.refs[name].at(k))
+            mujoco.mj_step2(model, data)
+            held = min(control, n - k) - 1
+            if held:
+                mujoco.mj_step(model, data, held)   # the same torque for the rest of the control period
+            k += held + 1
+            if k % every == 0 or k == n:
                 self._sample()
         self.stats.steps += n
 
