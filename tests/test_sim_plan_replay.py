@@ -241,3 +241,47 @@ def test_an_undeclared_contact_fails_with_its_bodies_named(mat_case, monkeypatch
     assert failure.what == "undeclared collision"
     assert set(failure.bodies) & {"bottle", "mat"}, failure
     assert failure.numbers["max_force_n"] > 1.0
+
+
+def test_objects_the_plan_never_acts_on_are_fixed_and_still_collide(mat_case):
+    """The GT+SF(M) plan never names the tool: its scene builds the tool without a joint (six
+    fewer degrees of freedom, no contacts with the table), and a free body pushed into it still
+    touches it."""
+    import mujoco
+
+    from lgp.sim.plan_replay import _ground, idle_objects
+
+    problem, plan, _ = mat_case
+    idle = idle_objects(problem, [_ground(problem, s.action) for s in plan.steps])
+    assert idle == {"tool"}
+    physical = plan_physical(problem, plan)
+    free = build_plan_scene(problem, physical, panda_urdf_path(), example_robot_data_share())
+    scene = build_plan_scene(problem, physical, panda_urdf_path(), example_robot_data_share(), idle=idle)
+    m = scene.model
+    tool, bottle_body = m.body("tool").id, m.body("bottle").id
+    assert m.body_jntnum[tool] == 0 and m.body_jntnum[bottle_body] == 1 and free.model.body_jntnum[tool] == 1
+    assert free.model.nv - m.nv == 6
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    tool_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] == tool}
+    assert not any(g1 in tool_geoms or g2 in tool_geoms for g1, g2 in d.contact.geom[:d.ncon])
+    joint = m.body_jntadr[bottle_body]
+    d.qpos[m.jnt_qposadr[joint]:m.jnt_qposadr[joint] + 3] = d.xpos[tool]   # the bottle moved into the tool
+    mujoco.mj_forward(m, d)
+    bottle_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] == bottle_body}
+    assert any({g1, g2} & tool_geoms and {g1, g2} & bottle_geoms for g1, g2 in d.contact.geom[:d.ncon])
+
+
+def test_fixing_idle_objects_leaves_the_replay_as_it_was(mat_case, monkeypatch):
+    """Reference: the same plan replayed with every object free (the tool too)."""
+    from lgp.sim import plan_replay
+
+    problem, plan, fixed = mat_case
+    monkeypatch.setattr(plan_replay, "idle_objects", lambda problem, acts: frozenset())
+    free = _replay(problem, plan)
+    assert free.passed and fixed.passed
+    a, b = _twist_step(fixed), _twist_step(free)
+    assert a.cap_turn_rad == pytest.approx(b.cap_turn_rad, rel=0.02)
+    assert a.base_normal_force_n == pytest.approx(b.base_normal_force_n, rel=0.02)
+    assert a.twist_torque_nm == pytest.approx(b.twist_torque_nm, rel=0.02)
+    assert abs(a.base_slip_m - b.base_slip_m) < 1e-4 and abs(a.grasp_slip_m - b.grasp_slip_m) < 1e-4

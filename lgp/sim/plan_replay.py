@@ -69,6 +69,12 @@ def plan_physical(problem, plan) -> dict:
     return dict(problem.semantics(forceful[0], problem.initial).physical)
 
 
+def idle_objects(problem, acts) -> frozenset[str]:
+    """The objects of ``problem`` that no action of ``acts`` (ground actions) names."""
+    named = {arg for act in acts for arg in act.args}
+    return frozenset(name for name in problem.objects if name not in named)
+
+
 def replay_plan_mujoco(problem, plan, urdf_path: Path | str, package_dir: Path | str,
                        config: MujocoReplayConfig = MujocoReplayConfig(),  # noqa: B008 (frozen dataclass)
                        physical_overrides: Mapping[str, float] | None = None,
@@ -85,10 +91,10 @@ def replay_plan_mujoco(problem, plan, urdf_path: Path | str, package_dir: Path |
     t_wall = time.perf_counter()
     physical = plan_physical(problem, plan)
     physical.update(physical_overrides or {})
-    scene = build_plan_scene(problem, physical, urdf_path, package_dir, config.scene)
+    acts = [_ground(problem, s.action) for s in plan.steps]
+    scene = build_plan_scene(problem, physical, urdf_path, package_dir, config.scene, idle_objects(problem, acts))
     runner = Runner(problem, plan, scene, config)
     runner.start()
-    acts = [_ground(problem, s.action) for s in plan.steps]
     by_step = {seg.step: (seg, traj) for seg, traj in zip(plan.paths, plan.trajectories, strict=True)}
     reports = []
     for i, (step, act) in enumerate(zip(plan.steps, acts, strict=True)):

@@ -88,8 +88,14 @@ def arm_base_pose(arm, robot) -> np.ndarray:
 
 
 def build_plan_scene(problem, physical: Mapping[str, object], urdf_path: Path | str, package_dir: Path | str,
-                     options: SceneOptions = SceneOptions()) -> PlanScene:  # noqa: B008 (frozen dataclass)
+                     options: SceneOptions = SceneOptions(),  # noqa: B008 (frozen dataclass)
+                     idle: frozenset[str] = frozenset()) -> PlanScene:
     """Compile the MuJoCo model of ``problem``'s world (see the module docstring).
+
+    ``idle`` names objects the plan never acts on: each one standing on a static box is built
+    without a joint, fixed where it starts (its contacts with the world are then skipped, six
+    fewer degrees of freedom; an arm or a carried object touching it is still a contact, an
+    undeclared one, which fails the plan as it would if the object were free).
 
     ``physical`` maps the domain's parameter names to values [SI]: ``<object>_mass`` [kg] for
     every movable object (or ``problem.object_masses_kg``), ``<box>_mu`` (or ``<object>_mu``) for
@@ -121,6 +127,7 @@ def build_plan_scene(problem, physical: Mapping[str, object], urdf_path: Path | 
     pad_radius = physical_float(physical, "pad_radius", "finger pad contact radius [m]")
     box_names = tuple(b.name for b in static) + tuple(b.name for b in jaw_boxes)
     objects_spec, parts = {}, []   # parts: (body name, owner)
+    fixed_names: set[str] = set()
     for name, T_world_object in problem.objects.items():
         if name in BOLTED:
             continue
@@ -131,12 +138,16 @@ def build_plan_scene(problem, physical: Mapping[str, object], urdf_path: Path | 
         cap = [s for s in shapes if s.name == CAP_SHAPE]
         base_z = min(lowest_point_m(s) for s in own)
         support = support_of(static, T_world_object, base_z)
-        mu_key = friction_key(physical, name, support.name) if support is not None else None
+        fixed = name in idle and support is not None and not cap and name not in BOLTED.values()
+        mu_key = friction_key(physical, name, support.name) if support is not None and not fixed else None
         lift = DEFAULT_PROTRUSION_M if mu_key is not None else 0.0
         T_body = T_world_object.copy()
         T_body[:3, 3] += np.array([0.0, 0.0, lift])
         body = spec.worldbody.add_body(name=name, pos=T_body[:3, 3].tolist(), quat=quat_of(T_body[:3, :3]))
-        body.add_freejoint(name=f"{name}/free")
+        if fixed:
+            fixed_names.add(name)
+        else:
+            body.add_freejoint(name=f"{name}/free")
         volume = sum(volume_m3(s) for s in own)
         geom_names = []
         for shape in own:
@@ -179,7 +190,7 @@ def build_plan_scene(problem, physical: Mapping[str, object], urdf_path: Path | 
             fitted_names[tool] = eq.name
     parked_names = {}
     for name in PARKED:
-        if name in objects_spec:
+        if name in objects_spec and name not in fixed_names:
             eq = spec.add_equality(name=f"{name}/parked", type=mujoco.mjtEq.mjEQ_WELD, name1=name,
                                    objtype=mujoco.mjtObj.mjOBJ_BODY, solref=list(physics.solref),
                                    solimp=list(physics.solimp))
