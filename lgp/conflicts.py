@@ -3,8 +3,9 @@ later skeletons it rules out.
 
 A prefix NLP (the first ``k + 1`` steps of a skeleton alone) holds a subset of the whole NLP's
 constraint rows whenever every move in it reaches its arm's next keyframe inside the prefix
-(:func:`closed_prefix_ends`; a move whose keyframe lies beyond would leave the arm where it was, a
-constraint the whole NLP does not have). So a prefix the solver cannot satisfy from the same
+(:func:`closed_prefix_ends`; a move whose keyframe lies beyond would end at a rest keyframe of the
+prefix's own, a variable and rows the whole NLP does not have; an arm's last move in the whole
+skeleton reaches its rest at its own step). So a prefix the solver cannot satisfy from the same
 starts rules out every skeleton that begins with the same actions: :class:`Conflict` ``rules_out``
 them, and the planner records them ``pruned_by_conflict`` and defers them: each still gets its
 own NLP once the search has nothing else to try (``lgp.planner``).
@@ -51,13 +52,13 @@ class Conflict:
 
 def closed_prefix_ends(nlp: keyframes.KeyframeNlp) -> list[int]:
     """Last steps ``k`` (< the last step) of the prefixes whose NLP is a relaxation of ``nlp``'s:
-    every move in steps ``0..k`` reaches its arm's next keyframe within them."""
+    every move in steps ``0..k`` reaches its arm's next keyframe (or its rest) within them."""
     skeleton = nlp.skeleton
     keyed = {(step, arm) for step, arm, _ in nlp.keyframes}
     moves = [(step, act.args[0]) for step, act in enumerate(skeleton.actions) if act.name in keyframes.MOVE_ACTIONS]
     ends = []
     for k in range(len(skeleton) - 1):
-        if all(any((t, arm) in keyed for t in range(s + 1, k + 1)) for s, arm in moves if s <= k):
+        if all(any((t, arm) in keyed for t in range(s, k + 1)) for s, arm in moves if s <= k):
             ends.append(k)
     return ends
 

@@ -64,7 +64,8 @@ def _mismatched_rows(problem, skeleton, choices, functions, k, rng) -> list:
         point[v.name] = rng.uniform(lo, hi)
         i += n
     missing = [v.name for v in part.variables if v.name not in point]
-    assert not missing, f"prefix variables the whole NLP lacks: {missing}"
+    if missing:   # e.g. the rest keyframe of a move that is the arm's last within the prefix only
+        return [(f"variable {name} the whole NLP lacks", 0) for name in missing]
     whole, sub = _rows_by_label(full, point), _rows_by_label(part, point)
     return [key for key, values in sub.items()
             if key not in whole or not np.allclose(values, whole[key], rtol=1e-9, atol=1e-9)]
@@ -72,8 +73,9 @@ def _mismatched_rows(problem, skeleton, choices, functions, k, rng) -> list:
 
 def test_a_closed_prefix_nlp_is_a_subset_of_the_whole_nlp_and_an_open_one_is_not():
     """Row by row at a random point: every row of a closed prefix's NLP is a row of the whole NLP
-    with the same value (so a failing prefix rules the whole out); a prefix where arm1 has moved
-    towards a keyframe beyond it sees arm1 at home instead, and the check finds rows that differ."""
+    with the same value (so a failing prefix rules the whole out); in a prefix where arm1 has moved
+    towards a keyframe beyond it, that move is arm1's last and ends at a rest keyframe of its own,
+    a variable (and rows) the whole NLP lacks."""
     problem = bottle.problem(arms=2)
     functions = {arm.name: keyframes.ArmFunctions(arm) for arm in problem.arms}
     config = PlannerConfig(allow=frozenset({"GT", "RF"}))

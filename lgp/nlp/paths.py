@@ -145,7 +145,7 @@ def plan_paths(nlp: KeyframeNlp, solution: KeyframeSolution, waypoints: int = 6,
             continue
         arm = act.args[0]
         start = timeline[step - 1][arm] if step > 0 else np.asarray(problem.arm(arm).q_home, dtype=float)
-        later = sorted(s for (s, a) in configurations if a == arm and s > step)
+        later = sorted(s for (s, a) in configurations if a == arm and s >= step)   # = step: its rest
         if not later:
             continue
         earlier = [s for (s, a) in configurations if a == arm and s < step]

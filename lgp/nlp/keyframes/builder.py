@@ -46,10 +46,18 @@ def build(problem: Problem, skeleton: Skeleton, functions: dict, force_choices: 
             q_vars[(step, arm)] = nlp.variable(f"q_{arm}_s{step}", f.arm.nq, f.lower, f.upper, f.arm.q_home)
             nlp.keyframes.append(Keyframe(step, arm, f"q_{arm}_s{step}"))
     moves = {step: act.args[0] for step, act in enumerate(skeleton.actions) if act.name in MOVE_ACTIONS}
+    for step, arm in moves.items():   # an arm's last move, with no keyframe after it, ends at a rest
+        if not any(a == arm and s > step for s, a in q_vars):
+            f = functions[arm]
+            q_vars[(step, arm)] = nlp.variable(f"q_{arm}_s{step}", f.arm.nq, f.lower, f.upper, f.arm.q_home)
+            nlp.keyframes.append(Keyframe(step, arm, f"q_{arm}_s{step}"))
+            nlp.rests.add((step, arm))
     last_q: dict[str, ca.SX] = {}
     for step, (act, sem) in enumerate(zip(skeleton.actions, sems, strict=False)):
         if step in moves:
             _enter_move(nlp, step, moves[step], q_vars)
+            if (step, moves[step]) in nlp.rests:
+                _add_rest(nlp, step, act.label, moves[step])
         for arm in sem.arms:
             q = q_vars[(step, arm)]
             nlp.current_q[arm] = q
@@ -131,14 +139,28 @@ def _world(nlp: KeyframeNlp, opening: dict | None = None, touch=frozenset()) -> 
 
 def _enter_move(nlp: KeyframeNlp, step: int, arm: str, q_vars: dict) -> None:
     """A move of ``arm``: record the world it moves through, then put the arm where the move
-    ends (its next keyframe), where it stands for the steps until that keyframe."""
+    ends (its next keyframe, or its rest keyframe at this step), where it stands for the steps
+    until that keyframe."""
     nlp.standing.pop(arm, None)   # its contacts end here: the retreat is checked with them (lgp.nlp.paths)
     nlp.move_worlds[step] = _world(nlp, {**nlp.opening, arm: nlp.moving_opening[arm]})
     nlp.last_move[arm] = step
-    later = sorted(s for (s, a) in q_vars if a == arm and s > step)
+    later = sorted(s for (s, a) in q_vars if a == arm and s >= step)
     if later:
         nlp.current_q[arm] = q_vars[(later[0], arm)]
     nlp.opening[arm] = nlp.moving_opening[arm]
+
+
+REST_WEIGHT = 1.0
+"""Weight of ``|q_rest - q_home|²`` in the cost: an arm done with its actions returns towards home."""
+
+
+def _add_rest(nlp: KeyframeNlp, step: int, label: str, arm: str) -> None:
+    """The rest keyframe of ``arm``'s last move (a variable the NLP chooses: the symbolic move
+    frees what the arm touched, so the arm must stand clear of it): clear of the world it stands
+    in with whatever it holds; later arms and loads keep clear of it by their own rows."""
+    q_rest = nlp.current_q[arm]
+    nlp.cost += REST_WEIGHT * ca.sumsqr(q_rest - ca.DM(nlp.functions[arm].arm.q_home))
+    _add_collisions(nlp, step, label, _world(nlp), arm, "resting ")
 
 
 def _offset_target(T_contact, holding: bool):

@@ -205,6 +205,7 @@ class KeyframeNlp:
     contact_worlds: dict = field(default_factory=dict)  # (step, arm) -> collision.World at the keyframe
     last_move: dict = field(default_factory=dict)     # arm -> step of its latest move
     standing: dict = field(default_factory=dict)      # arm -> contacts it keeps while it stands at its keyframe
+    rests: set = field(default_factory=set)          # (move step, arm): the arm's last move ends at a rest keyframe
     approach_openings: dict = field(default_factory=dict)  # (step, arm, "pre" | "post") -> finger travel [m]
     grasps: list[Grasp] = field(default_factory=list)
     step_opening: dict = field(default_factory=dict)  # arm -> finger travel at the current keyframe

@@ -98,7 +98,7 @@ def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, 
         for name, (a, b, _) in blocks.items():
             if name in keyframe_blocks and keyframe_blocks[name][0] == step:
                 arm = keyframe_blocks[name][1]
-                if warm_start and arm in previous:
+                if warm_start and arm in previous and (step, arm) not in nlp.rests:   # a rest starts at home
                     pa, pb = previous[arm]
                     guess[a:b] = guess[pa:pb]
                 previous[arm] = (a, b)
