@@ -4,9 +4,9 @@ written out here from the finger state, and what it does to a box between the pa
 import mujoco
 import numpy as np
 import pytest
+from squeezed_box import BOX_HALF_WIDTH_M, cell_with_box, finger_forces_n
 
 from lgp.errors import ModelError
-from lgp.sim.contact import PhysicsOptions
 from lgp.sim.control import JointSample, JointTrackingController
 from lgp.sim.finger_servo import Grasping, set_finger_servo
 from lgp.sim.panda_mjcf import PandaIndices, build_cell_spec
@@ -56,24 +56,7 @@ def test_grip_closes_at_the_speed_limit_then_presses_with_the_grip_force():
     """A fixed 30 mm box between pads 80 mm apart: each finger closes at grip_speed_m_s (the
     former bang-bang speed law reached 2 m/s between 1 ms steps) and then presses the box with
     the grip force."""
-    physics = PhysicsOptions()
-    spec = build_cell_spec(panda_urdf_path(), example_robot_data_share(), ARM_BASE_POSES[:1], physics)
-    probe = spec.compile()
-    d = mujoco.MjData(probe)
-    arm = PandaIndices.from_model(probe, "arm0")
-    arm.set_q(d, Q_HOME, 0.04)
-    mujoco.mj_forward(probe, d)
-    T_world_tcp = arm.T_world_tcp(d)
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, T_world_tcp[:3, :3].reshape(9))
-    box = spec.worldbody.add_geom(name="squeezed", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.01, 0.015, 0.01],
-                                  pos=T_world_tcp[:3, 3].tolist(), quat=quat.tolist())
-    physics.stiffen(box)
-    m = spec.compile()
-    d = mujoco.MjData(m)
-    arm = PandaIndices.from_model(m, "arm0")
-    arm.set_q(d, Q_HOME, 0.04)
-    mujoco.mj_forward(m, d)
+    m, d, arm = cell_with_box(0.04)
     grip_n = 30.0
     grasp = Grasping(0.04, 0.0, grip_n)
     controller = JointTrackingController(m, arm)
@@ -87,21 +70,14 @@ def test_grip_closes_at_the_speed_limit_then_presses_with_the_grip_force():
             grasp.update(m, arm.grip_actuator_ids, CONFIG, d.time, float(d.qpos[arm.finger_qpos_adr].mean()))
         mujoco.mj_step2(m, d)
         fastest = max(fastest, float(-d.qvel[dofs].min()))
-        if reached_s is None and d.qpos[arm.finger_qpos_adr].max() <= 0.016:
+        if reached_s is None and d.qpos[arm.finger_qpos_adr].max() <= BOX_HALF_WIDTH_M + 0.001:
             reached_s = d.time
     assert grasp.pressing and reached_s is not None
-    mean_speed = (0.04 - 0.016) / reached_s
+    mean_speed = (0.04 - BOX_HALF_WIDTH_M - 0.001) / reached_s
     assert mean_speed == pytest.approx(CONFIG.grip_speed_m_s, rel=MEAN_SPEED_TOL)
     assert fastest <= PEAK_SPEED_RATIO * CONFIG.grip_speed_m_s
-    np.testing.assert_allclose(d.qpos[arm.finger_qpos_adr], 0.015, atol=1e-3)
-    box_id, wrench = m.geom("squeezed").id, np.zeros(6)
-    per_finger = {"leftfinger": 0.0, "rightfinger": 0.0}
-    for i in range(d.ncon):
-        contact = d.contact[i]
-        other = contact.geom2 if contact.geom1 == box_id else contact.geom1 if contact.geom2 == box_id else None
-        if other is not None:
-            mujoco.mj_contactForce(m, d, i, wrench)
-            per_finger[m.geom(other).name.split("/")[1].removeprefix("panda_")] += wrench[0]
+    np.testing.assert_allclose(d.qpos[arm.finger_qpos_adr], BOX_HALF_WIDTH_M, atol=1e-3)
+    per_finger = finger_forces_n(m, d)
     for finger, force in per_finger.items():
         assert force == pytest.approx(grip_n, rel=GRIP_FORCE_REL_TOL), finger
 

@@ -4,6 +4,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
+from squeezed_box import BOX_HALF_WIDTH_M, cell_with_box, finger_forces_n
 
 from lgp.errors import ModelError
 from lgp.sim.contact import PhysicsOptions
@@ -130,18 +131,7 @@ def test_too_fast_trajectory_reports_saturation(one_arm_model):
 
 def test_each_finger_pushes_with_the_grip_force():
     """A fixed 30 mm box between the pads: each finger's normal force equals the command."""
-    physics = PhysicsOptions()
-    spec = build_cell_spec(panda_urdf_path(), example_robot_data_share(), ARM_BASE_POSES[:1], physics)
-    probe = spec.compile()
-    d, arm = _start(probe, Q_HOME)
-    T_world_tcp = arm.T_world_tcp(d)
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, T_world_tcp[:3, :3].reshape(9))
-    box = spec.worldbody.add_geom(name="squeezed", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.01, 0.015, 0.01],
-                                  pos=T_world_tcp[:3, 3].tolist(), quat=quat.tolist())
-    physics.stiffen(box)
-    m = spec.compile()
-    d, arm = _start(m, Q_HOME)
+    m, d, arm = cell_with_box(DEFAULT_FINGER_OPENING_M)
     grip_n = 20.0
     controller = JointTrackingController(m, arm)
     hold = JointSample(Q_HOME, np.zeros(7), np.zeros(7))
@@ -151,20 +141,9 @@ def test_each_finger_pushes_with_the_grip_force():
         arm.set_grip_force(data, grip_n)
 
     step_with_control(m, d, 600, control)
-    box_id = m.geom("squeezed").id
-    per_finger = {"leftfinger": 0.0, "rightfinger": 0.0}
-    wrench = np.zeros(6)
-    for i in range(d.ncon):
-        contact = d.contact[i]
-        other = contact.geom2 if contact.geom1 == box_id else contact.geom1 if contact.geom2 == box_id else None
-        if other is None:
-            continue
-        mujoco.mj_contactForce(m, d, i, wrench)
-        finger = m.geom(other).name.split("/")[1].removeprefix("panda_")
-        per_finger[finger] += wrench[0]
-    for finger, force in per_finger.items():
+    for finger, force in finger_forces_n(m, d).items():
         assert force == pytest.approx(grip_n, rel=GRIP_FORCE_REL_TOL), finger
-    np.testing.assert_allclose(d.qpos[arm.finger_qpos_adr], 0.015, atol=1e-3)
+    np.testing.assert_allclose(d.qpos[arm.finger_qpos_adr], BOX_HALF_WIDTH_M, atol=1e-3)
 
 
 def test_bad_inputs_raise_model_errors(tmp_path):
