@@ -184,6 +184,13 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
                                           probability, time.perf_counter() - t_sk))
             continue
         paths, verification = _check(problem, nlp, solution, scored.step_inputs, config, times)
+        note = ""
+        if not verification.passed and any(not p.feasible for p in paths) and not budget_end.passed():
+            retried_check = _retry_keyframes(problem, skeleton, nlp, choices, config, times, budget_end)
+            if retried_check is not None:
+                solution, scored, paths, verification = retried_check
+                steps, cost, probability, refinement = scored.steps, scored.cost, scored.probability, None
+                note = " (keyframes re-solved from random starts: the first solution's path could not be made clear)"
         if not verification.passed:   # a plan that collides or misses a contact is not the answer
             solved_signatures.discard(signature)
             nlp_failures[signature] = nlp_failures.get(signature, 0) + 1
@@ -207,7 +214,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
                 log.info("plan %s failed its MuJoCo replay: %s", strategy, dynamic.reason)
                 continue
         records.append(SkeletonRecord(strategy, skeleton.names, "solved",
-                                      f"cost {cost:.3f}, Pr {probability:.2f}", cost, probability,
+                                      f"cost {cost:.3f}, Pr {probability:.2f}{note}", cost, probability,
                                       time.perf_counter() - t_sk))
         best = _Candidate(strategy, skeleton, scored, paths, verification, refinement, trajectories,
                           timing_failures, dynamic)
@@ -305,6 +312,27 @@ def _dynamic_check(problem: Problem, candidate: PlanResult, config: PlannerConfi
     finally:
         times["replay"] = times.get("replay", 0.0) + time.perf_counter() - t0
     return DynamicCheck.from_replay(report)
+
+
+def _retry_keyframes(problem, skeleton, nlp, choices, config: PlannerConfig, times: dict, budget_end: Deadline):
+    """When a solved skeleton's path cannot be made clear: its keyframe NLP solved once more from
+    random starts only (other keyframes, other paths), and (solution, scored, paths, verification)
+    of that solution if it passes its check, else None. The retried plan keeps its feasible seed
+    (no robust refinement)."""
+    t_nlp = time.perf_counter()
+    retry = keyframes.solve(nlp, starts=config.nlp_starts, seed=config.seed,
+                            deadline=budget_end.within(config.nlp_time_per_step_s * len(skeleton)),
+                            first_start=config.nlp_starts)
+    times["nlp"] += time.perf_counter() - t_nlp
+    log.info("a path of %s could not be made clear; keyframes re-solved from random starts: %s",
+             " -> ".join(skeleton.names), "feasible" if retry.success else "infeasible")
+    if not retry.success:
+        return None
+    scored = score(problem, skeleton, nlp, retry, choices, config)
+    if config.robust and math.isinf(scored.cost):
+        return None
+    paths, verification = _check(problem, nlp, retry, scored.step_inputs, config, times)
+    return (retry, scored, paths, verification) if verification.passed else None
 
 
 def _check(problem, nlp, solution, step_inputs, config: PlannerConfig, times: dict):

@@ -144,3 +144,43 @@ def test_a_plan_that_fails_verification_is_not_the_answer(monkeypatch):
     assert len(failed) == 1 and "planted" in failed[0].reason
     assert result.found and result.verification.passed and len(calls) >= 2
     assert result.records.index(failed[0]) < max(i for i, r in enumerate(result.records) if r.outcome == "solved")
+
+
+def _planted_path_failures(monkeypatch, failing_calls: int) -> list:
+    """Make the planner's first ``failing_calls`` path plans report their first move infeasible
+    (a planted path failure); returns the keyframe solutions the planner planned paths for."""
+    import lgp.planner as planner
+
+    real, seen = planner.plan_paths, []
+
+    def planted(nlp, solution, *args, **kwargs):
+        seen.append(solution)
+        paths = real(nlp, solution, *args, **kwargs)
+        if len(seen) <= failing_calls:
+            paths = (dataclasses.replace(paths[0], feasible=False, violations=(("planted", 0.01),)),) + paths[1:]
+        return paths
+
+    monkeypatch.setattr(planner, "plan_paths", planted)
+    return seen
+
+
+def test_a_path_that_cannot_be_cleared_gets_other_keyframes(monkeypatch):
+    """The first solution's path fails (planted): the keyframes are solved again from random
+    starts, and that other solution, checked in full, is the answer."""
+    seen = _planted_path_failures(monkeypatch, failing_calls=1)
+    result = solve(bottle.problem(bottle_on="mat", arms=1), PlannerConfig())
+    assert result.found and result.strategy == "GT+SF(M)" and result.verification.passed
+    assert len(seen) == 2
+    first, second = (np.concatenate([np.ravel(q) for _, q in sorted(s.configurations.items())]) for s in seen)
+    assert np.max(np.abs(first - second)) > 1e-3   # other keyframes
+    solved = [r for r in result.records if r.outcome == "solved"]
+    assert "keyframes re-solved" in solved[-1].reason
+    assert not any(r.outcome == "verification_failed" for r in result.records)
+
+
+def test_a_retry_whose_path_also_fails_is_not_the_answer(monkeypatch):
+    seen = _planted_path_failures(monkeypatch, failing_calls=2)
+    result = solve(bottle.problem(bottle_on="mat", arms=1), PlannerConfig())
+    failed = [r for r in result.records if r.outcome == "verification_failed"]
+    assert failed and "planted" in failed[0].reason and len(seen) >= 3
+    assert not result.found or result.verification.passed

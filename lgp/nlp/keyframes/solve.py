@@ -115,7 +115,7 @@ def _lazy_solve(nlp: KeyframeNlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline):
 
 
 def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline | None = None,
-          seed_collisions: bool = True, refine: bool = False) -> KeyframeSolution:
+          seed_collisions: bool = True, refine: bool = False, first_start: int = 0) -> KeyframeSolution:
     """Solve with IPOPT from ``starts`` seeded initial guesses; keep the best feasible one.
 
     Every start is first improved step by step (``seed_by_steps``); start 0 begins at the
@@ -132,14 +132,19 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline |
     With ``refine`` (robust mode) a feasible step-wise point is only the start: the whole NLP
     then minimises its cost (the robustness surrogate included) from it, and the result keeps
     the refined point if it is feasible and cheaper (``seed_x``/``seed_objective`` record the start).
+
+    ``first_start`` numbers the first start: from 1 on, every start is a random perturbation
+    (other than those of starts ``1..first_start - 1``), for a solution unlike the default one.
     """
     t0 = time.perf_counter()
     lbx, ubx, x0 = nlp.bounds()
     lazy_rows, lazy_f = _lazy_rows(nlp)
     rng = np.random.default_rng(seed)
     seeds: list[np.ndarray] = []
-    for attempt in range(starts):
-        if attempt > 0 and deadline is not None and deadline.passed():
+    for _ in range(1, first_start):   # the draws of the starts skipped: the later ones differ from them
+        rng.normal(0.0, 0.6, x0.shape)
+    for attempt in range(first_start, first_start + starts):
+        if attempt > first_start and deadline is not None and deadline.passed():
             break   # the planner's time budget is spent: keep what the earlier starts found
         guess = x0 if attempt == 0 else np.clip(x0 + rng.normal(0.0, 0.6, x0.shape), lbx, ubx)
         guess = seed_by_steps(nlp, guess, warm_start=attempt == 0, seed=seed + attempt, collisions=seed_collisions,
