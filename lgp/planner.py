@@ -185,12 +185,12 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
             continue
         paths, verification = _check(problem, nlp, solution, scored.step_inputs, config, times)
         note = ""
-        if not verification.passed and any(not p.feasible for p in paths) and not budget_end.passed():
+        if not verification.passed and _motion_failed(paths, verification) and not budget_end.passed():
             retried_check = _retry_keyframes(problem, skeleton, nlp, choices, config, times, budget_end)
             if retried_check is not None:
                 solution, scored, paths, verification = retried_check
                 steps, cost, probability, refinement = scored.steps, scored.cost, scored.probability, None
-                note = " (keyframes re-solved from random starts: the first solution's path could not be made clear)"
+                note = " (keyframes re-solved from random starts: the first solution's motion failed its check)"
         if not verification.passed:   # a plan that collides or misses a contact is not the answer
             solved_signatures.discard(signature)
             nlp_failures[signature] = nlp_failures.get(signature, 0) + 1
@@ -314,9 +314,16 @@ def _dynamic_check(problem: Problem, candidate: PlanResult, config: PlannerConfi
     return DynamicCheck.from_replay(report)
 
 
+def _motion_failed(paths, verification: Verification) -> bool:
+    """Whether the check failed on the motion: a path that could not be made clear, or a mesh
+    penetration on the dense walk (e.g. hand against hand, which the sphere rows do not model)."""
+    walk = verification.motion
+    return any(not p.feasible for p in paths) or (walk is not None and bool(walk.penetrations))
+
+
 def _retry_keyframes(problem, skeleton, nlp, choices, config: PlannerConfig, times: dict, budget_end: Deadline):
-    """When a solved skeleton's path cannot be made clear: its keyframe NLP solved once more from
-    random starts only (other keyframes, other paths), and (solution, scored, paths, verification)
+    """When a solved skeleton's motion fails its check (``_motion_failed``): its keyframe NLP solved
+    once more from random starts only (other keyframes, other paths), and (solution, scored, paths, verification)
     of that solution if it passes its check, else None. The retried plan keeps its feasible seed
     (no robust refinement)."""
     t_nlp = time.perf_counter()
