@@ -41,7 +41,7 @@ from lgp.mechanics.impedance import (
 from lgp.types import Box
 
 SCHEMA_NAME = "lgp-plan"
-SCHEMA_VERSION = "1.1"
+SCHEMA_VERSION = "1.2"
 SCHEMA_PATH = Path(__file__).parent / "schemas" / "plan.schema.json"
 CONVENTIONS = {
     "units": {"length": "m", "angle": "rad", "time": "s", "force": "N", "torque": "N·m", "mass": "kg"},

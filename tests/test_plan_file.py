@@ -25,7 +25,7 @@ def test_round_trip_is_identical_and_schema_valid(planned, tmp_path):
     doc = load_plan(path)
     again = save_document(tmp_path / "again.json", doc)
     assert path.read_bytes() == again.read_bytes()
-    assert doc["schema_version"] == "1.1" and doc["found"] and doc["strategy"] == result.strategy
+    assert doc["schema_version"] == "1.2" and doc["found"] and doc["strategy"] == result.strategy
     assert doc["verification"]["passed"] and doc["planner"]["seed"] == config.seed
 
 
