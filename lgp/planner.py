@@ -331,7 +331,7 @@ def _retry_keyframes(problem, skeleton, nlp, choices, config: PlannerConfig, tim
                             deadline=budget_end.within(config.nlp_time_per_step_s * len(skeleton)),
                             first_start=config.nlp_starts)
     times["nlp"] += time.perf_counter() - t_nlp
-    log.info("a path of %s could not be made clear; keyframes re-solved from random starts: %s",
+    log.info("the motion of %s failed its check; keyframes re-solved from random starts: %s",
              " -> ".join(skeleton.names), "feasible" if retry.success else "infeasible")
     if not retry.success:
         return None
