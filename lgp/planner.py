@@ -76,15 +76,16 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
     failed_skeletons: list[tuple[str, ...]] = []   # cost an NLP and failed: later ones unlike them go first
     deferred: list[Skeleton] = []   # ruled out by a learned conflict: solved on their own at the end
     retrying: set[tuple[str, ...]] = set()
+    budget_end = Deadline(wall_end_s=t_start + config.time_budget_s)
     searched = away_from_failures(enumerate_skeletons(problem.initial, problem.goal, problem.actions, cap,
                                                       config.forbid, config.allow), failed_skeletons)
     for skeleton in _then_deferred(searched, deferred, retrying):
-        if time.perf_counter() - t_start > config.time_budget_s:
+        if budget_end.passed():
             records.append(SkeletonRecord("-", (), "skipped", "time budget exhausted"))
             break
         if cap is None and proof is None and best is None and len(skeleton) > FIRST_HORIZON:
             t_proof = time.perf_counter()
-            proof = force_reachability(problem, config.forbid, config.allow, deadline=t_start + config.time_budget_s)
+            proof = force_reachability(problem, config.forbid, config.allow, deadline=budget_end.wall_end_s)
             times["search+precheck"] += time.perf_counter() - t_proof
             log.info("no plan up to %d steps; force reachability over %d states: goal %s", FIRST_HORIZON,
                      proof.states, "reachable" if proof.goal_reachable else "unreachable")
@@ -126,7 +127,6 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         t_nlp = time.perf_counter()
         try:
             sigmas = surrogate_sigmas(problem, skeleton, choices, config) if config.robust else None
-            budget_end = Deadline(wall_end_s=t_start + config.time_budget_s)
             learned = None if retried else _learn_conflict(conflicts, problem, skeleton, functions, choices, sigmas,
                                                            config, budget_end, times)
             if learned is not None:

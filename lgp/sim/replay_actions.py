@@ -68,7 +68,7 @@ def execute_move(runner: Runner, i, step, act, later, path, t0) -> StepReport:
     q_now = runner.scene.arms[arm].q(runner.data)
     retreat = segment.end_openings_m[0] if segment.end_openings_m[0] is not None else segment.opening_m
     approach = segment.end_openings_m[1] if segment.end_openings_m[1] is not None else segment.opening_m
-    if not holding and runner.fingers[arm][0] == "grip":
+    if not holding and arm in runner.grasping:
         runner.set_fingers(arm, "open", float(retreat))
         runner.refs[arm] = SampledReference.hold(q_now)
         runner.run(config.release_s)

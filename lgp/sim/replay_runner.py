@@ -83,8 +83,7 @@ class Runner:
         self.joint = {name: JointTrackingController(self.model, arm) for name, arm in scene.arms.items()}
         self.impedance: dict = {}
         self.refs = {}
-        self.fingers = {}   # arm -> ("grip", force) | ("open", opening_m)
-        self.grasping: dict[str, Grasping] = {}   # arm -> its closing grasp
+        self.grasping: dict[str, Grasping] = {}   # arm -> its grasp, while its fingers grip
         self.held: dict = {}  # arm -> object body id it grips (pick, robot_fixture)
         self.geom_owner = scene.geom_owner
         names = sorted(set(scene.geom_owner))
@@ -120,11 +119,11 @@ class Runner:
         """Drive ``name``'s fingers: ``("grip", force [N])`` closes them at ``grip_speed_m_s`` until
         they rest on the object, then presses with the force; ``("open", opening [m])`` holds each
         finger at that opening."""
-        self.fingers[name] = (mode, value)
         ids = self.scene.arms[name].grip_actuator_ids
         if mode == "grip":
-            self.grasping[name] = Grasping(self._opening_m(name), float(self.data.time), float(value))
-            self.grasping[name].update(self.model, ids, self.config, self.data.time, self._opening_m(name))
+            opening = self._opening_m(name)
+            self.grasping[name] = Grasping(opening, float(self.data.time), float(value))
+            self.grasping[name].update(self.model, ids, self.config, self.data.time, opening)
             return
         self.grasping.pop(name, None)
         set_finger_servo(self.model, ids, self.config, mode, value)
