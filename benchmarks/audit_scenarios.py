@@ -1,6 +1,7 @@
 """Every scenario of problems/scenarios/table1.toml solved end to end (mode first) and its plan's
 dense physical audit (lgp.verify_motion): one Markdown row per scenario with the strategy and
-steps, whether the verification passed, dense mesh samples, the smallest clearance between bodies
+steps, whether the verification passed, dense mesh samples (and how many were measured, the
+others certified by conservative advancement), the smallest clearance between bodies
 not declared in contact, near pairs (< 5 mm), grasp pads and their largest gap, whether its plan
 file validates against the schema and loads back byte for byte, the moves' worst use of the
 velocity, acceleration and torque limits (``lgp.timing.limit_violations``: finite differences of
@@ -41,7 +42,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--replay", action="store_true", help="simulate candidates in MuJoCo (in the loop)")
     args = parser.parse_args()
-    print("| scenario | plan | verified | dense samples | smallest undeclared clearance | near | pads | "
+    print("| scenario | plan | verified | dense samples (measured) | smallest undeclared clearance | near | pads | "
           + ("replay | failed the replay | " if args.replay else "") + "plan file, limits | solve [s] |")
     print("|---|---|---|---|---|---|---|" + ("---|---|" if args.replay else "") + "---|---|")
     for s in load_scenarios():
@@ -59,7 +60,7 @@ def main() -> None:
         m = r.verification.motion
         gap_mm = max((abs(g) for _, g in m.grasp_gaps_m), default=0.0) * 1000
         print(f"| {s.name} | {r.strategy} {len(r.steps)} | {'yes' if r.verification.passed else 'NO'} | "
-              f"{m.samples} | {m.min_clearance_m * 1000:.1f} mm | {len(m.near)} | "
+              f"{m.samples} ({m.measured}) | {m.min_clearance_m * 1000:.1f} mm | {len(m.near)} | "
               f"{len(m.grasp_gaps_m)}, max gap {gap_mm:.2f} mm | {replay}{_plan_file_and_limits(problem, r, config)} | "
               f"{seconds:.1f} |", flush=True)
 

@@ -200,6 +200,7 @@ def verify(problem, nlp, solution, step_inputs: dict, paths=(), clearance_m: flo
     failures += _payload_failures(problem, arms, carried, solution.configurations, paths, checks)
     motion = check_plan(problem, nlp, solution, paths, clearance_m, max_step_m)
     checks["dense mesh samples"] = motion.samples
+    checks["dense mesh samples measured"] = motion.measured
     checks["grasp pads"] = len(motion.grasp_gaps_m)
     failures += list(motion.failures)
     smallest = motion.min_clearance_m

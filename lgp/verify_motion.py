@@ -14,6 +14,14 @@ measured at a piece's first sample, later samples measure the pairs of the movin
 pair that is not declared fails when it penetrates deeper than ``Tolerances.penetration_m``;
 one closer than the clearance is reported as near. At every grasp both finger pads must be
 within ``Tolerances.grasp_gap_m`` of the object.
+
+Samples are walked by conservative advancement: a measured sample gives each pair of a moving
+body its slack (its distance beyond what would be reported: the clearance for an undeclared
+pair, minus the allowed depth for a declared one; a culled pair's bounding-sphere gap stands
+for its distance), and the samples to which no point has moved more than the smallest slack
+(``lgp.nlp.paths.travel_bound_m``) are certified without measuring: nothing there can be near,
+penetrating or loose. Every sample is covered (``MotionCheck.samples``); ``measured`` counts
+those measured.
 """
 
 from __future__ import annotations
@@ -25,7 +33,7 @@ import numpy as np
 import pinocchio as pin
 
 from lgp import geometry
-from lgp.nlp.paths import dense_samples, numeric_world, reach_bounds_m
+from lgp.nlp.paths import dense_samples, numeric_world, reach_bounds_m, travel_bound_m
 from lgp.tolerances import TOLERANCES
 from lgp.types import Box
 from lgp.verify_collisions import arm_shapes, coal_transform
@@ -53,7 +61,10 @@ class MotionCheck:
     near: tuple[PairReport, ...]
     grasp_gaps_m: tuple[tuple[str, float], ...]
     samples: int
+    """Dense samples covered: keyframes and every sample of every move, measured or certified."""
     min_clearance_m: float
+    measured: int = 0
+    """Samples whose pairs were measured (the others were certified by advancement)."""
 
 
 class _Body:
@@ -149,10 +160,11 @@ def _declared(a: _Body, b: _Body, touch, held_by) -> bool:
 
 
 def _measure(bodies, where, touch, held_by, clearance_m, request, out, support: str,
-             moving: frozenset | None = None) -> float:
-    """Measure every unculled pair of ``bodies`` [(body, T_world)], or with ``moving`` (owner
-    names) only the pairs with a body of a moving owner; returns the smallest undeclared
-    distance [m]."""
+             moving: frozenset = frozenset(), only_moving: bool = False) -> tuple[float, float]:
+    """Measure every unculled pair of ``bodies`` [(body, T_world)], or with ``only_moving`` only
+    the pairs with a body of a ``moving`` owner; returns (the smallest undeclared distance [m],
+    the smallest slack of a pair with a moving body [m]: its distance beyond the clearance, or
+    for a declared pair beyond the allowed depth; inf without moving bodies)."""
     Ts = np.stack([T for _, T in bodies])
     centers = np.einsum("nij,nj->ni", Ts[:, :3, :3], np.stack([b.center for b, _ in bodies])) + Ts[:, :3, 3]
     radii = np.array([b.radius for b, _ in bodies])
@@ -168,10 +180,21 @@ def _measure(bodies, where, touch, held_by, clearance_m, request, out, support: 
     codes: dict[str, int] = {}
     owner = np.array([codes.setdefault(b.owner, len(codes)) for b, _ in bodies])
     static = np.array([b.group == "static" for b, _ in bodies])
-    candidates = np.triu(gap < NEAR_M, 1) & (owner[:, None] != owner[None]) & ~(static[:, None] & static[None])
-    if moving is not None:   # neither body moves along this piece: measured at its first sample
-        mover = np.array([b.owner in moving for b, _ in bodies])
-        candidates &= mover[:, None] | mover[None]
+    pairs = np.triu(owner[:, None] != owner[None], 1) & ~(static[:, None] & static[None])
+    mover = np.array([b.owner in moving for b, _ in bodies])
+    moving_pairs = pairs & (mover[:, None] | mover[None])
+    candidates = pairs & (gap < NEAR_M)
+    if only_moving:   # neither body moves along this piece: measured at its first sample
+        candidates &= moving_pairs
+    # a pair of two moving bodies closes at up to twice the travel, unless they move as one (the
+    # hand and the object it holds): those keep their distance and give no slack
+    hand = np.array([b.group == "hand" and b.owner in moving for b, _ in bodies])
+    load = np.array([held_by.get(b.owner) in moving for b, _ in bodies])   # (one arm moves at a time)
+    rigid = (hand[:, None] & load[None]) | (load[:, None] & hand[None])
+    share = np.where(mover[:, None] & mover[None], 0.5, 1.0)
+    counted = moving_pairs & ~rigid
+    culled = counted & ~candidates
+    slack = float(np.min((gap[culled] - clearance_m) * share[culled])) if culled.any() else np.inf
     for i, j in zip(*np.nonzero(candidates), strict=True):
         (a, _), (b, _) = bodies[i], bodies[j]
         if (a.group, b.name) == ("base", support) or (b.group, a.name) == ("base", support):
@@ -180,6 +203,10 @@ def _measure(bodies, where, touch, held_by, clearance_m, request, out, support: 
         result = coal.DistanceResult()
         d = float(coal.distance(a.shape, placement(i), b.shape, placement(j), request, result))
         declared = _declared(a, b, touch, held_by)
+        if counted[i, j]:
+            beyond = (d + TOLERANCES.declared_penetration_m if declared
+                      else d + TOLERANCES.penetration_m if resting else d - clearance_m)
+            slack = min(slack, beyond * share[i, j])
         if declared:
             if d < -TOLERANCES.declared_penetration_m:
                 out["penetrations"].append(PairReport(where, a.name, b.name, d))
@@ -191,23 +218,26 @@ def _measure(bodies, where, touch, held_by, clearance_m, request, out, support: 
         smallest = min(smallest, d)
         if -TOLERANCES.penetration_m <= d < clearance_m:
             out["near"].append(PairReport(where, a.name, b.name, d))
-    return smallest
+    return smallest, slack
 
 
-def check_plan(problem, nlp, solution, paths, clearance_m: float = 0.005, max_step_m: float = 0.005) -> MotionCheck:
-    """Walk the plan of ``solution`` (keyframes and ``paths``) densely; see the module docstring."""
+def check_plan(problem, nlp, solution, paths, clearance_m: float = 0.005, max_step_m: float = 0.005,
+               advance: bool = True) -> MotionCheck:
+    """Walk the plan of ``solution`` (keyframes and ``paths``) densely; see the module docstring.
+    ``advance=False`` measures every sample (the reference the advancing walk is tested against)."""
     placers = {arm.name: _ArmPlacer(arm) for arm in problem.arms}
     objects = _object_bodies(problem)
     static = _static_bodies(problem)
     request = coal.DistanceRequest()
     request.enable_signed_distance = True
     out = {"penetrations": [], "near": []}
-    smallest, samples, gaps, failures = np.inf, 0, [], []
+    smallest, samples, measured, gaps, failures = np.inf, 0, 0, [], []
 
     def scene(world, where, moving=None, q_moving=None, only_moving=False):
         """Place every body of ``world`` (``moving`` at ``q_moving``) and measure its pairs;
-        ``only_moving``: the pairs of ``moving`` and what it holds."""
-        nonlocal smallest, samples
+        ``only_moving``: the pairs of ``moving`` and what it holds. Returns (the bodies placed,
+        the slack of the moving bodies' pairs [m])."""
+        nonlocal smallest, measured
         bodies, tcp = [], {}
         for name, placer in placers.items():
             q = q_moving if name == moving else np.asarray(world.q[name], dtype=float).ravel()
@@ -225,14 +255,16 @@ def check_plan(problem, nlp, solution, paths, clearance_m: float = 0.005, max_st
                 T_obj = np.asarray(world.poses[obj], dtype=float)
             bodies += [(b, T_obj @ b.local_T) for b in parts]
         bodies += [(b, b.local_T) for b in static]
-        samples += 1
-        owners = frozenset({moving} | {obj for obj, arm in held_by.items() if arm == moving}) if only_moving else None
-        smallest = min(smallest, _measure(bodies, where, world.touch, held_by, clearance_m, request, out,
-                                          problem.support, owners))
-        return bodies
+        measured += 1
+        owners = frozenset({moving} | {obj for obj, arm in held_by.items() if arm == moving}) if moving else frozenset()
+        closest, slack = _measure(bodies, where, world.touch, held_by, clearance_m, request, out, problem.support,
+                                  owners, only_moving)
+        smallest = min(smallest, closest)
+        return bodies, slack
 
     for (step, arm), world in sorted(nlp.contact_worlds.items()):
-        bodies = scene(numeric_world(nlp, world, solution.x), f"step {step} keyframe of {arm}")
+        bodies, _ = scene(numeric_world(nlp, world, solution.x), f"step {step} keyframe of {arm}")
+        samples += 1
         for g_step, g_arm, obj, _ in nlp.grasps:
             if (g_step, g_arm) == (step, arm):
                 gaps += _grasp_gaps(bodies, g_arm, obj, f"step {step} {arm} grasp of {obj}", request, failures,
@@ -248,12 +280,18 @@ def check_plan(problem, nlp, solution, paths, clearance_m: float = 0.005, max_st
             if len(piece) < 2:
                 continue
             world = seg.world.at(seg.arm, opening_m=opening, add_touch=touch)
-            for k, q in enumerate(dense_samples(piece, reach, max_step_m)):
-                scene(world, f"step {seg.step} {seg.arm} {kind} sample {k}", seg.arm, q, only_moving=k > 0)
+            dense = dense_samples(piece, reach, max_step_m)
+            travel, k = travel_bound_m(dense, reach), 0
+            samples += len(dense)
+            while k < len(dense):
+                _, slack = scene(world, f"step {seg.step} {seg.arm} {kind} sample {k}", seg.arm, dense[k],
+                                 only_moving=k > 0)
+                jump = advance and slack > 0
+                k = max(k + 1, int(np.searchsorted(travel, travel[k] + slack, side="right"))) if jump else k + 1
     for p in out["penetrations"]:
         failures.append(f"{p.where}: {p.body_a} penetrates {p.body_b} by {-p.distance_m * 1000:.1f} mm")
     return MotionCheck(tuple(failures), tuple(out["penetrations"]), tuple(out["near"]), tuple(gaps), samples,
-                       float(smallest))
+                       float(smallest), measured)
 
 
 def _grasp_gaps(bodies, arm, obj, where, request, failures, finger_links) -> list[tuple[str, float]]:

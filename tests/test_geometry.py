@@ -2,6 +2,7 @@
 dense sphere check of a path (lgp.nlp.paths) catching a pose through the table."""
 
 import numpy as np
+import pytest
 
 from lgp import geometry, spatial
 from lgp.types import Box, Cylinder
@@ -41,10 +42,11 @@ def test_covering_spheres_hold_every_point_of_the_shape():
         assert not _inside_union(points, centers, 0.8 * radii).all(), shape.name
 
 
-def test_dense_path_check_catches_a_pose_through_the_table():
+def _gt_mat_rows():
+    """(problem, arm, rows function, labels, radius bound) of a solved 4-step GT+SF(M) plan's first move."""
     from lgp.logic import enumerate_skeletons
     from lgp.nlp import keyframes
-    from lgp.nlp.paths import _dense_violation, _rows_function, dense_samples, numeric_world, reach_bounds_m
+    from lgp.nlp.paths import _radius_max_m, _rows_function, numeric_world
     from lgp.planner import PlannerConfig
     from lgp.scoring import force_choices
     from problems import bottle
@@ -58,9 +60,70 @@ def test_dense_path_check_catches_a_pose_through_the_table():
     solution = keyframes.solve(nlp)
     world = numeric_world(nlp, nlp.move_worlds[0], solution.x)
     rows_f, labels = _rows_function(nlp, world, "arm0")
-    arm = problem.arm("arm0")
-    clear = dense_samples(np.stack([arm.q_home, arm.q_home + 0.1]), reach_bounds_m(arm), 0.005)
-    assert _dense_violation(rows_f, labels, clear) is None
+    return problem, problem.arm("arm0"), rows_f, labels, _radius_max_m(nlp)
+
+
+def test_dense_path_check_catches_a_pose_through_the_table():
+    from lgp.nlp.paths import _dense_violation, dense_samples, reach_bounds_m
+
+    _, arm, rows_f, labels, radius_max = _gt_mat_rows()
+    reach = reach_bounds_m(arm)
+    clear = dense_samples(np.stack([arm.q_home, arm.q_home + 0.1]), reach, 0.005)
+    worst, evaluated = _dense_violation(rows_f, labels, clear, reach, radius_max)
+    assert worst is None and len(evaluated) < len(clear) / 2     # the clear samples certify their neighbours
     through = np.stack([arm.q_home, np.array([0.0, 1.7, 0.0, -0.3, 0.0, 1.0, 0.785]), arm.q_home])
-    worst = _dense_violation(rows_f, labels, dense_samples(through, reach_bounds_m(arm), 0.005))
+    worst, _ = _dense_violation(rows_f, labels, dense_samples(through, reach, 0.005), reach, radius_max)
     assert worst is not None and "table" in worst[0]
+
+
+def test_conservative_advancement_finds_the_worst_row_of_every_sample():
+    # reference: every dense sample evaluated (CasADi map); on random paths that dip into the
+    # table and the mat, the advancing walk must skip only samples whose rows all hold, report
+    # the same worst row at the same sample, and evaluate fewer samples. Planted faults caught:
+    # the clearance read as √row (the radius ignored), and a jump 10x the certified travel (the
+    # reach bound is loose enough that 4x still passes here).
+    from lgp.nlp import paths
+    from lgp.nlp.paths import _dense_violation, dense_samples, reach_bounds_m
+
+    _, arm, rows_f, labels, radius_max = _gt_mat_rows()
+    reach = reach_bounds_m(arm)
+    rng = np.random.default_rng(7)
+    fewer = 0
+    for _ in range(12):
+        low = np.array(arm.q_home) + rng.normal(0.0, 0.5, 7) + np.array([0, 0.9, 0, 0.4, 0, 0, 0])
+        samples = dense_samples(np.stack([arm.q_home, low, arm.q_home + rng.normal(0.0, 0.3, 7)]), reach, 0.005)
+        values = np.array(rows_f.map(len(samples))(samples.T))
+        row, index = np.unravel_index(np.argmin(values), values.shape)
+        expected = None if values[row, index] >= -paths.DENSE_TOLERANCE_M2 else (labels[row], int(index))
+        worst, evaluated = _dense_violation(rows_f, labels, samples, reach, radius_max)
+        skipped = np.setdiff1d(np.arange(len(samples)), evaluated)
+        assert np.all(values[:, skipped] >= 0.0)
+        assert (worst[:2] if worst else None) == expected
+        if worst:
+            assert worst[2] == pytest.approx(float(values[row, index]), abs=1e-12)
+        fewer += len(evaluated) < len(samples)
+    assert fewer >= 10
+
+
+def test_clearance_bound_is_below_the_true_clearance():
+    # spheres of radius up to R/2 against a box: the bound read from the squared row never
+    # exceeds the exact clearance (distance to the box minus the radius), and a linear row (a
+    # height above the support) bounds itself. Planted fault: reading √row as the clearance
+    # (the radius ignored) overestimates it.
+    from lgp.nlp.paths import clearance_bound_m
+
+    rng = np.random.default_rng(2)
+    half, radius_max = np.array([0.1, 0.2, 0.05]), 0.2
+    worst_ratio = 0.0
+    for _ in range(2000):
+        center, r = rng.uniform(-0.6, 0.6, 3), rng.uniform(0.0, radius_max / 2)
+        distance = float(np.linalg.norm(np.maximum(np.abs(center) - half, 0.0)))
+        row = distance ** 2 - r ** 2
+        if row <= 0.0:
+            continue
+        bound = clearance_bound_m(row, radius_max)
+        assert 0.0 < bound <= distance - r + 1e-12
+        worst_ratio = max(worst_ratio, np.sqrt(row) / (distance - r))
+        assert clearance_bound_m(0.03, radius_max) <= 0.03
+    assert worst_ratio > 1.5   # the planted fault's reading would overestimate
+

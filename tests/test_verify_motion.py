@@ -83,6 +83,40 @@ def test_a_carried_tool_driven_through_the_table_mid_move_is_caught(tool_plan):
     assert all("tool/" in p.body_a + p.body_b for p in check.penetrations)   # the arm itself stays clear
 
 
+def _walks_alike(problem, nlp, solution, paths) -> tuple[int, int]:
+    """Assert the advancing walk reports what measuring every sample reports; (measured, samples)."""
+    fast = check_plan(problem, nlp, solution, paths)
+    full = check_plan(problem, nlp, solution, paths, advance=False)
+    assert set(fast.failures) == set(full.failures)
+    assert set(fast.penetrations) == set(full.penetrations)
+    assert set(fast.near) == set(full.near)
+    assert fast.samples == full.samples == full.measured
+    if full.min_clearance_m < 0.005:
+        assert fast.min_clearance_m == full.min_clearance_m
+    return fast.measured, full.measured
+
+
+def test_the_advancing_walk_reports_what_every_sample_reports(plan, tool_plan):
+    # reference: the same coal measurements at every dense sample. On the mat plan, the carried
+    # tool plan, and both with a waypoint driven through the table and one grazing it, the
+    # advancing walk must find the same failures, penetrations and near pairs while measuring
+    # fewer samples (under half on the clean plans). The walk's reach bound is loose enough that
+    # a slack several times too large still passes here: the slack and travel bounds are tested
+    # against exact references in test_advancement_bounds.py.
+    counts = []
+    for problem, nlp, solution, paths in (plan, tool_plan):
+        counts.append(_walks_alike(problem, nlp, solution, paths))
+        segment = paths[0]
+        middle = (segment.retreat_end + segment.approach_start) // 2
+        for q in ([0.0, 1.7, 0.0, -0.3, 0.0, 1.0, 0.785], [0.0, 1.45, 0.0, -0.45, 0.0, 1.0, 0.785]):
+            planted = segment.waypoints.copy()
+            planted[middle] = np.array(q)
+            counts.append(_walks_alike(problem, nlp, solution, [dataclasses.replace(segment, waypoints=planted)]
+                                       + list(paths[1:])))
+    assert all(measured < samples for measured, samples in counts), counts
+    assert counts[0][0] < counts[0][1] / 2 and counts[3][0] < counts[3][1] / 2, counts   # the clean plans
+
+
 def test_an_open_hand_at_a_grasp_is_caught(plan):
     problem, nlp, solution, paths = plan
     (step, arm), world = next((k, w) for k, w in nlp.contact_worlds.items() if k[0] == nlp.grasps[0][0])

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from lgp import geometry
 from lgp.nlp import collision
 from lgp.nlp.keyframes import MOVE_ACTIONS, KeyframeNlp, KeyframeSolution, solve
 
@@ -172,13 +173,48 @@ def _rows_function(nlp: KeyframeNlp, world: collision.World, arm: str) -> tuple[
     return ca.Function("rows", [q], [ca.vertcat(*[expr for _, expr, _ in rows])]), labels
 
 
-def _dense_violation(rows_f, labels, samples: np.ndarray):
-    """(label, sample index, value) of the most violated row over ``samples``, or None."""
-    values = np.array(rows_f.map(len(samples))(samples.T))
-    worst = np.unravel_index(np.argmin(values), values.shape)
-    if values[worst] >= -DENSE_TOLERANCE_M2:
-        return None
-    return labels[worst[0]], int(worst[1]), float(values[worst])
+def clearance_bound_m(smallest_row: float, radius_max_m: float) -> float:
+    """A lower bound [m] on the clearance of every pair whose collision rows are all at least
+    ``smallest_row``: a row is either linear (a sphere's height above the support minus its
+    radius [m]) or squared (d² − R² [m²] with the radius sum R <= ``radius_max_m``, whose
+    clearance d − R = √(row + R²) − R falls as R grows); the smaller of the two readings bounds
+    both kinds. Negative when the row is."""
+    if smallest_row <= 0.0:
+        return smallest_row
+    return min(smallest_row, float(np.sqrt(smallest_row + radius_max_m ** 2)) - radius_max_m)
+
+
+def travel_bound_m(samples: np.ndarray, reach_m: np.ndarray) -> np.ndarray:
+    """Per sample of a path, a bound on how far any point of the arm (and its load) has moved
+    since the first sample [m] (Σ over the steps of Σ_i |Δq_i| reach_i)."""
+    return np.concatenate([[0.0], np.cumsum(np.abs(np.diff(samples, axis=0)) @ reach_m)])
+
+
+def _dense_violation(rows_f, labels, samples: np.ndarray, reach_m: np.ndarray, radius_max_m: float):
+    """((label, sample index, value) of the most violated row over ``samples``, or None; the
+    indices of the samples evaluated). Conservative advancement: a sample whose pairs all keep a
+    clearance c certifies the later samples to which no point has moved more than c (they are
+    clear too) and the walk goes on at the first sample beyond; every violating sample is
+    evaluated, so the worst row is the true worst."""
+    travel = travel_bound_m(samples, reach_m)
+    worst, i, evaluated = None, 0, []
+    while i < len(samples):
+        values = np.array(rows_f(samples[i])).ravel()
+        evaluated.append(i)
+        k = int(np.argmin(values))
+        if values[k] < -DENSE_TOLERANCE_M2 and (worst is None or values[k] < worst[2]):
+            worst = (labels[k], i, float(values[k]))
+        bound = clearance_bound_m(float(values[k]), radius_max_m)
+        i = max(i + 1, int(np.searchsorted(travel, travel[i] + bound, side="right"))) if bound > 0.0 else i + 1
+    return worst, np.array(evaluated, dtype=int)
+
+
+def _radius_max_m(nlp: KeyframeNlp) -> float:
+    """Twice the largest sphere radius of any arm or object [m]: a bound on every row's radius sum."""
+    radii = [float(np.max(f.sphere_radii)) for f in nlp.functions.values() if len(f.sphere_radii)]
+    radii += [float(np.max(r)) for r in (geometry.object_spheres(shapes)[1]
+                                         for shapes in nlp.problem.object_shapes.values()) if len(r)]
+    return 2.0 * max(radii, default=0.0)
 
 
 def _solve_segment(nlp, step, label, arm, ends, world, touches, waypoints, seed, max_step_m, openings):
@@ -198,10 +234,11 @@ def _solve_segment(nlp, step, label, arm, ends, world, touches, waypoints, seed,
     a, b = head[-1], tail[0]
     interior = list(np.linspace(a, b, waypoints))[1:-1]
     checks = 0
+    radius_max = _radius_max_m(nlp)
     for piece, (rows_f, labels) in parts:   # the straight retreat and approach are fixed
         samples = dense_samples(piece, reach, max_step_m)
         checks += len(samples)
-        worst = _dense_violation(rows_f, labels, samples)
+        worst, _ = _dense_violation(rows_f, labels, samples, reach, radius_max)
         if worst is not None:
             where = "retreat" if piece is parts[0][0] else "approach"
             return _segment(step, arm, head, interior, tail, False,
@@ -213,7 +250,7 @@ def _solve_segment(nlp, step, label, arm, ends, world, touches, waypoints, seed,
         middle = np.stack([a] + interior + [b])
         samples = dense_samples(middle, reach, max_step_m)
         checks += len(samples)
-        worst = _dense_violation(*middle_rows, samples)
+        worst, _ = _dense_violation(*middle_rows, samples, reach, radius_max)
         if worst is None:
             return _segment(step, arm, head, interior, tail, True, (), opening, checks, touches)
         violations = ((f"{worst[0]} at dense sample {worst[1]} of {len(samples)}", -worst[2]),)
