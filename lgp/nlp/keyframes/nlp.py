@@ -30,6 +30,13 @@ IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
 runs are capped in iterations and in CPU seconds, not in wall-clock seconds: a loaded machine
 (parallel batch workers, the test suite's two workers) then slows a solve down without cutting it
 short."""
+PATH_IPOPT_OPTIONS = {**IPOPT_OPTIONS, "ipopt.mu_strategy": "adaptive"}
+"""IPOPT's settings for the path NLPs (``lgp.nlp.paths``): the adaptive barrier update. A path
+NLP is feasible within a few iterations, and with the monotone update IPOPT then oscillated
+towards the shortest path (the lazy sphere rows' curvature is left out of its Hessian) until
+the 150-iteration cap: the GT+RF row's longest path took 2 x 150 iterations (2.9 s), adaptive
+25 (0.2 s). The keyframe NLPs keep the monotone update: with adaptive, 5 of 6 heavy scenarios
+solved slower (up to 39x, GT+RF) and both spanner plans were lost."""
 single_thread_ipopt_blas()   # small NLPs: a second BLAS thread only burns CPU (see the module)
 
 
@@ -208,6 +215,8 @@ class KeyframeNlp:
     rests: set = field(default_factory=set)          # (move step, arm): the arm's last move ends at a rest keyframe
     approach_openings: dict = field(default_factory=dict)  # (step, arm, "pre" | "post") -> finger travel [m]
     grasps: list[Grasp] = field(default_factory=list)
+    ipopt_options: dict = field(default_factory=lambda: dict(IPOPT_OPTIONS))
+    """IPOPT's settings for this NLP's whole solves and step seeds (path NLPs: ``PATH_IPOPT_OPTIONS``)."""
     step_opening: dict = field(default_factory=dict)  # arm -> finger travel at the current keyframe
     step_grasped: set = field(default_factory=set)   # arms whose fingers close at the current keyframe
     clearance_m: float = 0.0

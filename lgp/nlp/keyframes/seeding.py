@@ -11,7 +11,7 @@ import casadi as ca
 import numpy as np
 
 from lgp.deadline import Deadline
-from lgp.nlp.keyframes.nlp import CONSTRAINT_TOLERANCE, IPOPT_OPTIONS, Constraint, KeyframeNlp, variable_step
+from lgp.nlp.keyframes.nlp import CONSTRAINT_TOLERANCE, Constraint, KeyframeNlp, variable_step
 
 log = logging.getLogger(__name__)
 
@@ -75,7 +75,7 @@ def _seed_solver(nlp: KeyframeNlp, blocks: dict, step: int, extra: tuple = ()):
     ps = ca.vertcat(*[sym for *_, sym in rest], reference)
     g, lo, hi = stacked_rows(cons)
     solver = ca.nlpsol(f"seed_s{step}", "ipopt",
-                       {"x": xs, "p": ps, "f": ca.sumsqr(xs - reference), "g": g}, IPOPT_OPTIONS)
+                       {"x": xs, "p": ps, "f": ca.sumsqr(xs - reference), "g": g}, nlp.ipopt_options)
     return solver, ca.Function("g_step", [xs, ps], [g]), idx, pidx, lo, hi
 
 

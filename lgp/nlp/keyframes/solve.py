@@ -11,7 +11,7 @@ import casadi as ca
 import numpy as np
 
 from lgp.deadline import Deadline
-from lgp.nlp.keyframes.nlp import CONSTRAINT_TOLERANCE, IPOPT_OPTIONS, KeyframeNlp, KeyframeSolution
+from lgp.nlp.keyframes.nlp import CONSTRAINT_TOLERANCE, KeyframeNlp, KeyframeSolution
 from lgp.nlp.keyframes.seeding import seed_by_steps, stacked_rows
 
 log = logging.getLogger(__name__)
@@ -74,12 +74,12 @@ def _hessian_without(nlp: KeyframeNlp, n_rows: int) -> ca.Function:
 def _solve_once(nlp: KeyframeNlp, lazy_rows, active_rows: list[int], guess, lbx, ubx):
     """(x, objective) of one IPOPT run on the eager rows and the ``active_rows`` of the lazy ones."""
     g, lo, hi = _eager_rows(nlp)
-    options = IPOPT_OPTIONS
+    options = nlp.ipopt_options
     if active_rows:
         g = ca.vertcat(g, lazy_rows[active_rows])
         lo = np.concatenate([lo, np.zeros(len(active_rows))])
         hi = np.concatenate([hi, np.full(len(active_rows), np.inf)])
-        options = {**IPOPT_OPTIONS, "hess_lag": _hessian_without(nlp, g.numel())}
+        options = {**nlp.ipopt_options, "hess_lag": _hessian_without(nlp, g.numel())}
     solver = ca.nlpsol("keyframes", "ipopt", {"x": nlp.x(), "f": nlp.cost, "g": g}, options)
     out = solver(x0=guess, lbx=lbx, ubx=ubx, lbg=lo, ubg=hi)
     return np.array(out["x"]).ravel(), float(out["f"])
