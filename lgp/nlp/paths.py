@@ -294,5 +294,5 @@ def _solve_interior(nlp, world, step, label, arm, a, b, n: int, seed: int, previ
             path_nlp.add(step, f"{label} {where}", name, expr, 0.0, ca.inf, lazy=lazy)
     for k in range(n + 1):
         path_nlp.cost += ca.sumsqr(path[k + 1] - path[k])
-    solution = solve(path_nlp, starts=1, seed=seed, seed_collisions=False)
+    solution = solve(path_nlp, starts=1, seed=seed, seed_steps=False)
     return [np.asarray(solution.params[f"q_{arm}_w{k}_s{step}"], dtype=float) for k in range(1, n + 1)]

@@ -80,7 +80,7 @@ def _seed_solver(nlp: KeyframeNlp, blocks: dict, step: int, extra: tuple = ()):
 
 
 def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, seed: int = 0,
-                  collisions: bool = True, deadline: Deadline | None = None) -> np.ndarray:
+                  deadline: Deadline | None = None) -> np.ndarray:
     """Improve ``guess`` step by step: solve each step's eager constraints for that step's own
     variables (an IK-like small NLP), the other variables entering as fixed parameters. With
     ``warm_start`` an arm's configuration starts from its previous keyframe's solution. Past
@@ -117,7 +117,7 @@ def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, 
                                             for _ in range(SEED_TRIES - 2)]
         best_x, _ = _seed_starts(entry, guess, starts, lbx, ubx, step, deadline)
         guess[idx] = best_x
-        close = _close_lazy(nlp, blocks, step, guess) if collisions else []
+        close = _close_lazy(nlp, blocks, step, guess)
         if close:   # solve again with the collision rows the eager solution came close to, from it only
             # (other starts met IPOPT iterations of over a minute in MUMPS there, beyond max_cpu_time's reach)
             key = (step, tuple((id(c), rows) for c, rows in close))

@@ -115,7 +115,7 @@ def _lazy_solve(nlp: KeyframeNlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline):
 
 
 def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline | None = None,
-          seed_collisions: bool = True, refine: bool = False, first_start: int = 0) -> KeyframeSolution:
+          seed_steps: bool = True, refine: bool = False, first_start: int = 0) -> KeyframeSolution:
     """Solve with IPOPT from ``starts`` seeded initial guesses; keep the best feasible one.
 
     Every start is first improved step by step (``seed_by_steps``); start 0 begins at the
@@ -133,6 +133,9 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline |
     then minimises its cost (the robustness surrogate included) from it, and the result keeps
     the refined point if it is feasible and cheaper (``seed_x``/``seed_objective`` record the start).
 
+    ``seed_steps=False`` skips the step-wise seeding (a path NLP: one step, its guess the previous
+    path, whose only eager rows keep the spheres above the support).
+
     ``first_start`` numbers the first start: from 1 on, every start is a random perturbation
     (other than those of starts ``1..first_start - 1``), for a solution unlike the default one.
     """
@@ -147,8 +150,8 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline |
         if attempt > first_start and deadline is not None and deadline.passed():
             break   # the planner's time budget is spent: keep what the earlier starts found
         guess = x0 if attempt == 0 else np.clip(x0 + rng.normal(0.0, 0.6, x0.shape), lbx, ubx)
-        guess = seed_by_steps(nlp, guess, warm_start=attempt == 0, seed=seed + attempt, collisions=seed_collisions,
-                              deadline=deadline)
+        if seed_steps:
+            guess = seed_by_steps(nlp, guess, warm_start=attempt == 0, seed=seed + attempt, deadline=deadline)
         if not nlp.violations(guess):  # the step-wise solution already satisfies everything
             return _feasible_seed(nlp, guess, lazy_rows, lazy_f, lbx, ubx, deadline, refine, len(seeds) + 1, t0)
         seeds.append(guess)
