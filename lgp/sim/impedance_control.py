@@ -69,7 +69,6 @@ class CartesianImpedanceController:
         self._kd = damping_from_stiffness(self._kp)
         self._jac = np.zeros((6, self.model.nv))
         self._damping = PINV_DAMPING * np.eye(6)
-        self._eye_nv = np.eye(len(self.arm.dof_adr))
         self._dofs, self._qpos = as_slice(self.arm.dof_adr), as_slice(self.arm.qpos_adr)
 
     def set_target(self, T_world_target: np.ndarray) -> None:
@@ -90,10 +89,9 @@ class CartesianImpedanceController:
         qd = data.qvel[dofs]
         wrench = self._kp * self.pose_error(data) - self._kd * (J @ qd)
         tau = data.qfrc_bias[dofs] + J.T @ wrench
-        if self.q_rest is not None:
-            J_pinv_T = np.linalg.solve(J @ J.T + self._damping, J)   # (J Jᵀ + λ I)⁻¹ J
-            null = self._eye_nv - J.T @ J_pinv_T
-            tau += null @ (NULL_KP_NM_RAD * (self.q_rest - data.qpos[self._qpos]) - NULL_KD_NMS_RAD * qd)
+        if self.q_rest is not None:   # N v = v − Jᵀ (J Jᵀ + λ I)⁻¹ J v
+            v = NULL_KP_NM_RAD * (self.q_rest - data.qpos[self._qpos]) - NULL_KD_NMS_RAD * qd
+            tau += v - J.T @ np.linalg.solve(J @ J.T + self._damping, J @ v)
         limit = self.arm.effort_limits_nm
         self._steps += 1
         self._saturated_steps += np.abs(tau) >= limit

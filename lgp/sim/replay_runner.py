@@ -36,8 +36,18 @@ from lgp.sim.scene_records import PlanScene
 
 
 def _angle_rad(R_a: np.ndarray, R_b: np.ndarray) -> float:
-    cos = (np.trace(R_a.T @ R_b) - 1.0) / 2.0
-    return float(math.acos(min(1.0, max(-1.0, cos))))
+    """Angle [rad] of the rotation between ``R_a`` and ``R_b`` (trace(R_aᵀ R_b) = Σ R_a ∘ R_b)."""
+    cos = (float(np.einsum("ij,ij->", R_a, R_b)) - 1.0) / 2.0
+    return math.acos(min(1.0, max(-1.0, cos)))
+
+
+def _relative(T_world_a: np.ndarray, T_world_b: np.ndarray) -> np.ndarray:
+    """T_a_b = T_world_a⁻¹ T_world_b of two rigid poses (the inverse as Rᵀ, −Rᵀ t)."""
+    R_t = T_world_a[:3, :3].T
+    T = np.eye(4)
+    T[:3, :3] = R_t @ T_world_b[:3, :3]
+    T[:3, 3] = R_t @ (T_world_b[:3, 3] - T_world_a[:3, 3])
+    return T
 
 
 
@@ -175,7 +185,7 @@ class Runner:
                 st.first_time_s.setdefault("base", d.time)
             st.watched_base = True
         for arm, body, T_tcp_body0 in w.grasps:
-            T_tcp_body = np.linalg.inv(self._T_tcp(arm)) @ self.scene.T_world_body(d, body)
+            T_tcp_body = _relative(self._T_tcp(arm), self.scene.T_world_body(d, body))
             slip = float(np.linalg.norm(T_tcp_body[:3, 3] - T_tcp_body0[:3, 3]))
             turn = _angle_rad(T_tcp_body0[:3, :3], T_tcp_body[:3, :3])
             if slip > st.grasp_slip_m or turn > st.grasp_rotation_rad:
@@ -205,10 +215,11 @@ class Runner:
                 entry[2] = entry[2] + 1 if total <= 0.0 else 0
                 if entry[2] >= self.config.limits.separated_samples:
                     st.first_time_s.setdefault(f"separated:{label}", d.time)
-            if w.hinge_dof is not None and d.nefc:
-                rows = (d.efc_type[:d.nefc] == mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF) & (
-                    d.efc_id[:d.nefc] == w.hinge_dof)
-                torque = abs(float(d.efc_force[:d.nefc][rows].sum()))
+            if w.hinge_dof is not None and d.nf:   # friction rows follow the equality rows
+                first, last = d.ne, d.ne + d.nf
+                rows = (d.efc_type[first:last] == mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF) & (
+                    d.efc_id[first:last] == w.hinge_dof)
+                torque = abs(float(d.efc_force[first:last][rows].sum()))
                 st.twist_torque_nm = torque if math.isnan(st.twist_torque_nm) else max(st.twist_torque_nm, torque)
             if w.base_force_geoms is not None:
                 st.base_forces.append(self._between(geoms, normal, *w.base_force_geoms))
@@ -228,13 +239,14 @@ class Runner:
         return self._declared[key]
 
     def _mask(self, geom_ids) -> np.ndarray:
-        """A boolean mask over the model's geoms, True at ``geom_ids`` (cached per set)."""
-        key = frozenset(geom_ids)
-        if key not in self._masks:
+        """A boolean mask over the model's geoms, True at ``geom_ids`` (cached per set object: the
+        watches keep theirs for a step; the cache holds the set, so its id is not reused)."""
+        cached = self._masks.get(id(geom_ids))
+        if cached is None or cached[0] is not geom_ids:
             mask = np.zeros(self.model.ngeom, dtype=bool)
-            mask[list(key)] = True
-            self._masks[key] = mask
-        return self._masks[key]
+            mask[list(geom_ids)] = True
+            cached = self._masks[id(geom_ids)] = (geom_ids, mask)
+        return cached[1]
 
     def _between(self, geoms: np.ndarray, normal: np.ndarray, ga, gb) -> float:
         """Total normal force [N] of the contacts (``geoms`` pairs, ``normal`` forces) between a geom
@@ -279,7 +291,7 @@ class Runner:
 
     def _grasp_watch(self) -> None:
         for arm, body in self.held.items():
-            T = np.linalg.inv(self._T_tcp(arm)) @ self.scene.T_world_body(self.data, body)
+            T = _relative(self._T_tcp(arm), self.scene.T_world_body(self.data, body))
             self.watch.grasps.append((arm, body, T))
             targets = self.body_geoms(body)
             for side in ("left", "right"):
