@@ -33,7 +33,7 @@ import numpy as np
 import pinocchio as pin
 
 from lgp import geometry
-from lgp.nlp.paths import dense_samples, numeric_world, reach_bounds_m, travel_bound_m
+from lgp.nlp.paths import dense_samples, next_sample, numeric_world, reach_bounds_m, travel_bound_m
 from lgp.tolerances import TOLERANCES
 from lgp.types import Box
 from lgp.verify_collisions import arm_shapes, coal_transform
@@ -286,8 +286,7 @@ def check_plan(problem, nlp, solution, paths, clearance_m: float = 0.005, max_st
             while k < len(dense):
                 _, slack = scene(world, f"step {seg.step} {seg.arm} {kind} sample {k}", seg.arm, dense[k],
                                  only_moving=k > 0)
-                jump = advance and slack > 0
-                k = max(k + 1, int(np.searchsorted(travel, travel[k] + slack, side="right"))) if jump else k + 1
+                k = next_sample(travel, k, slack) if advance else k + 1
     for p in out["penetrations"]:
         failures.append(f"{p.where}: {p.body_a} penetrates {p.body_b} by {-p.distance_m * 1000:.1f} mm")
     return MotionCheck(tuple(failures), tuple(out["penetrations"]), tuple(out["near"]), tuple(gaps), samples,

@@ -191,6 +191,16 @@ def travel_bound_m(samples: np.ndarray, reach_m: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.abs(np.diff(samples, axis=0)) @ reach_m)])
 
 
+def next_sample(travel_m: np.ndarray, index: int, slack_m: float) -> int:
+    """The next sample to check after sample ``index`` of a walk whose points have moved
+    ``travel_m`` [m] by each sample (``travel_bound_m``): the first one beyond ``slack_m`` of
+    travel, the samples before it being certified by that slack; the next sample when there
+    is no slack."""
+    if not slack_m > 0.0:
+        return index + 1
+    return max(index + 1, int(np.searchsorted(travel_m, travel_m[index] + slack_m, side="right")))
+
+
 def _dense_violation(rows_f, labels, samples: np.ndarray, reach_m: np.ndarray, radius_max_m: float):
     """((label, sample index, value) of the most violated row over ``samples``, or None; the
     indices of the samples evaluated). Conservative advancement: a sample whose pairs all keep a
@@ -205,8 +215,7 @@ def _dense_violation(rows_f, labels, samples: np.ndarray, reach_m: np.ndarray, r
         k = int(np.argmin(values))
         if values[k] < -DENSE_TOLERANCE_M2 and (worst is None or values[k] < worst[2]):
             worst = (labels[k], i, float(values[k]))
-        bound = clearance_bound_m(float(values[k]), radius_max_m)
-        i = max(i + 1, int(np.searchsorted(travel, travel[i] + bound, side="right"))) if bound > 0.0 else i + 1
+        i = next_sample(travel, i, clearance_bound_m(float(values[k]), radius_max_m))
     return worst, np.array(evaluated, dtype=int)
 
 

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from lgp import spatial
 from lgp.sim.control import JointTrackingController
 from lgp.sim.finger_servo import Grasping, set_finger_servo
 from lgp.sim.replay_reference import SampledReference
@@ -36,18 +37,10 @@ from lgp.sim.scene_records import PlanScene
 
 
 def _angle_rad(R_a: np.ndarray, R_b: np.ndarray) -> float:
-    """Angle [rad] of the rotation between ``R_a`` and ``R_b`` (trace(R_aᵀ R_b) = Σ R_a ∘ R_b)."""
-    cos = (float(np.einsum("ij,ij->", R_a, R_b)) - 1.0) / 2.0
+    """Angle [rad] of the rotation between ``R_a`` and ``R_b`` (``spatial.rotation_angle_error``
+    is 2 (1 − cos θ))."""
+    cos = 1.0 - float(spatial.rotation_angle_error(R_a, R_b)) / 2.0
     return math.acos(min(1.0, max(-1.0, cos)))
-
-
-def _relative(T_world_a: np.ndarray, T_world_b: np.ndarray) -> np.ndarray:
-    """T_a_b = T_world_a⁻¹ T_world_b of two rigid poses (the inverse as Rᵀ, −Rᵀ t)."""
-    R_t = T_world_a[:3, :3].T
-    T = np.eye(4)
-    T[:3, :3] = R_t @ T_world_b[:3, :3]
-    T[:3, 3] = R_t @ (T_world_b[:3, 3] - T_world_a[:3, 3])
-    return T
 
 
 
@@ -185,7 +178,7 @@ class Runner:
                 st.first_time_s.setdefault("base", d.time)
             st.watched_base = True
         for arm, body, T_tcp_body0 in w.grasps:
-            T_tcp_body = _relative(self._T_tcp(arm), self.scene.T_world_body(d, body))
+            T_tcp_body = spatial.compose(spatial.inverse(self._T_tcp(arm)), self.scene.T_world_body(d, body))
             slip = float(np.linalg.norm(T_tcp_body[:3, 3] - T_tcp_body0[:3, 3]))
             turn = _angle_rad(T_tcp_body0[:3, :3], T_tcp_body[:3, :3])
             if slip > st.grasp_slip_m or turn > st.grasp_rotation_rad:
@@ -291,7 +284,7 @@ class Runner:
 
     def _grasp_watch(self) -> None:
         for arm, body in self.held.items():
-            T = _relative(self._T_tcp(arm), self.scene.T_world_body(self.data, body))
+            T = spatial.compose(spatial.inverse(self._T_tcp(arm)), self.scene.T_world_body(self.data, body))
             self.watch.grasps.append((arm, body, T))
             targets = self.body_geoms(body)
             for side in ("left", "right"):
