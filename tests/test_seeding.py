@@ -60,3 +60,34 @@ def test_a_re_seed_takes_only_the_close_rows_of_the_lazy_blocks_a_guess_violates
                 else:
                     assert id(c) not in chosen, c.label
     assert seen_violated > 0   # the random guesses did violate some lazy block
+
+
+def _two_obstacle_nlp() -> keyframes.KeyframeNlp:
+    """One step, one 2-D variable p starting at the origin, the eager row p_x >= 1 and two lazy
+    discs: A (centre (0.9, 0), radius 0.5) holds the eager answer (1, 0); B (centre (1.42, 0),
+    radius 0.05) is far from (1, 0) but holds the answer (1.4, 0) of the re-seed with A alone."""
+    nlp = keyframes.KeyframeNlp(None, None, {})
+    p = nlp.variable("p_s0", 2, -5.0, 5.0, 0.0)
+    nlp.add(0, "reach", "p_x at least 1", p[0], 1.0, ca.inf)
+    for name, centre, radius in (("A", (0.9, 0.0), 0.5), ("B", (1.42, 0.0), 0.05)):
+        nlp.add(0, "reach", f"clear of {name}", ca.sumsqr(p - ca.DM(centre)) - radius ** 2, 0.0, ca.inf, lazy=True)
+    return nlp
+
+
+def _disc_values(x: np.ndarray) -> tuple[float, float]:
+    """The two discs' rows at x, in numpy (the reference)."""
+    return (float(np.sum((x - [0.9, 0.0]) ** 2) - 0.25), float(np.sum((x - [1.42, 0.0]) ** 2) - 0.05 ** 2))
+
+
+def test_a_re_seed_adds_the_lazy_rows_its_own_answer_comes_close_to():
+    nlp = _two_obstacle_nlp()
+    x = seeding.seed_by_steps(nlp, np.zeros(2))
+    assert x[0] >= 1.0 - 1e-6
+    assert min(_disc_values(x)) >= -1e-6, (x, _disc_values(x))
+
+
+def test_one_lazy_round_leaves_the_row_its_answer_comes_close_to_violated(monkeypatch):
+    """The planted fault: with one re-seed round the answer (1.4, 0) meets A but violates B."""
+    monkeypatch.setattr(seeding, "SEED_LAZY_ROUNDS", 1)
+    x = seeding.seed_by_steps(_two_obstacle_nlp(), np.zeros(2))
+    assert _disc_values(x)[0] >= -1e-6 and _disc_values(x)[1] < -1e-4, x

@@ -117,16 +117,43 @@ def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, 
                                             for _ in range(SEED_TRIES - 2)]
         best_x, _ = _seed_starts(entry, guess, starts, lbx, ubx, step, deadline)
         guess[idx] = best_x
-        close = _close_lazy(nlp, blocks, step, guess)
-        if close:   # solve again with the collision rows the eager solution came close to, from it only
-            # (other starts met IPOPT iterations of over a minute in MUMPS there, beyond max_cpu_time's reach)
-            key = (step, tuple((id(c), rows) for c, rows in close))
-            if key not in nlp.cache:
-                nlp.cache[key] = _seed_solver(nlp, blocks, step, _rows_of(close))
-            best_x, violation = _seed_starts(nlp.cache[key], guess, [guess[idx]], lbx, ubx, step, deadline)
-            if violation <= CONSTRAINT_TOLERANCE:
-                guess[idx] = best_x
+        guess[idx] = _lazy_reseed(nlp, blocks, step, guess, lbx, ubx, deadline)
     return guess
+
+
+SEED_LAZY_ROUNDS = 3
+"""Re-seeds of one step with the lazy rows its solution comes close to (each round adds the rows
+the previous one came close to)."""
+
+
+def _lazy_reseed(nlp: KeyframeNlp, blocks: dict, step: int, guess: np.ndarray, lbx, ubx,
+                 deadline: Deadline | None) -> np.ndarray:
+    """The step's own variables re-solved, from ``guess`` only, with the lazy collision rows the
+    guess comes close to (``_close_lazy``); while a re-seed's answer violates a lazy row it did not
+    include, the rows it comes close to join and the step is solved again from it (at most
+    ``SEED_LAZY_ROUNDS`` re-seeds). A re-seed that fails its own rows ends the rounds and the last
+    answer that met its rows stays. Other starts are not tried: with whole arm-arm blocks they
+    met IPOPT iterations of over a minute in MUMPS, beyond ``max_cpu_time``'s reach."""
+    idx = nlp.cache[step][2]
+    current = guess.copy()
+    chosen: dict[int, tuple[Constraint, set]] = {}   # id(block) -> (block, its rows in the re-seed)
+    for _ in range(SEED_LAZY_ROUNDS):
+        grew = False
+        for c, rows in _close_lazy(nlp, blocks, step, current):
+            have = chosen.setdefault(id(c), (c, set()))[1]
+            grew |= not set(rows) <= have
+            have.update(rows)
+        if not grew or (deadline is not None and deadline.passed()):
+            break
+        picked = [(c, tuple(sorted(rows))) for c, rows in chosen.values()]
+        key = (step, tuple((id(c), rows) for c, rows in picked))
+        if key not in nlp.cache:
+            nlp.cache[key] = _seed_solver(nlp, blocks, step, _rows_of(picked))
+        best_x, violation = _seed_starts(nlp.cache[key], current, [current[idx]], lbx, ubx, step, deadline)
+        if violation > CONSTRAINT_TOLERANCE:
+            break
+        current[idx] = best_x
+    return current[idx]
 
 
 def _seed_starts(entry, guess, starts, lbx, ubx, step, deadline: Deadline | None = None):
