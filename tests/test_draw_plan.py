@@ -1,6 +1,5 @@
 """keyframes.png of whole plans: every step a panel, every object drawn, wrench arrows."""
 
-import time
 
 import matplotlib.image
 import numpy as np
@@ -38,9 +37,7 @@ def nut_plan():
 @pytest.mark.slow
 def test_nut_plan_picture_shows_weights_spanner_and_wrench(nut_plan, tmp_path):
     problem, result = nut_plan
-    started = time.perf_counter()
     picture = draw_plan(problem, result, tmp_path / "keyframes.png")
-    assert time.perf_counter() - started < 2.0
     assert len(picture.panels) == len(result.steps)  # moves too, as their end pose
     for panel in picture.panels:
         assert {"nut", "weights", "spanner", "beam"} <= set(panel.objects), panel

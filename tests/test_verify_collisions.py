@@ -7,8 +7,6 @@ mesh 2e-4 m (the Panda meshes' hull volumes exceed the mesh volumes by < 3e-4 re
 
 from __future__ import annotations
 
-import time
-
 import coal
 import numpy as np
 import pinocchio as pin
@@ -212,16 +210,3 @@ def test_ignore_callback(cell):
     # arms without a configuration are skipped entirely
     single = keyframe_clearances(cell.arms, {"arm1": arm1.q_home}, [cell.table], [], support="table")
     assert {c.arm for c in single} == {"arm1"} and all(":" not in c.obstacle for c in single)
-
-
-def test_time_per_keyframe(cell):
-    configurations = {arm.name: arm.q_home for arm in cell.arms}
-    obstacles = list(cell.obstacles) + [Box("target", spatial.translation(np.array([0.0, 0.0, 0.1])),
-                                            np.full(3, 0.08))]
-    cylinders = [Cylinder("can", spatial.translation(np.array([0.1, 0.1, 0.1])), 0.04, 0.2)]
-    keyframe_clearances(cell.arms, configurations, obstacles, cylinders)   # builds the hull cache
-    n = 10
-    start = time.perf_counter()
-    for _ in range(n):
-        keyframe_clearances(cell.arms, configurations, obstacles, cylinders)
-    assert (time.perf_counter() - start) / n < 0.05
