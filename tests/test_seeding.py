@@ -2,7 +2,9 @@
 
 References: each constraint's seeding step recomputed block by block with CasADi's symbolic
 ``depends_on`` (not the Jacobian sparsity the module uses); the close lazy rows of a re-seed
-recomputed by evaluating each lazy block on its own.
+recomputed by evaluating each lazy block on its own. The seed's repairs (lazy re-seed rounds,
+re-seed starts) on small NLPs whose rows are re-evaluated in numpy, each beside
+the same NLP with that repair planted away.
 """
 
 from __future__ import annotations
@@ -91,3 +93,27 @@ def test_one_lazy_round_leaves_the_row_its_answer_comes_close_to_violated(monkey
     monkeypatch.setattr(seeding, "SEED_LAZY_ROUNDS", 1)
     x = seeding.seed_by_steps(_two_obstacle_nlp(), np.zeros(2))
     assert _disc_values(x)[0] >= -1e-6 and _disc_values(x)[1] < -1e-4, x
+
+
+def _saddle_nlp() -> keyframes.KeyframeNlp:
+    """One step, p in R² (home (0, 0.5)), the eager row p_x >= 1 and the lazy row p_y² >= 1, whose
+    gradient vanishes on p_y = 0: a re-seed started at the eager answer (1, 0) from the guess
+    (0, 0) cannot leave that line, one started at home can."""
+    nlp = keyframes.KeyframeNlp(None, None, {})
+    p = nlp.variable("p_s0", 2, -5.0, 5.0, np.array([0.0, 0.5]))
+    nlp.add(0, "reach", "p_x at least 1", p[0], 1.0, ca.inf)
+    nlp.add(0, "reach", "away from the line", p[1] ** 2 - 1.0, 0.0, ca.inf, lazy=True)
+    return nlp
+
+
+def test_a_repairing_re_seed_that_fails_from_the_guess_tries_the_home_start():
+    assert seeding.seed_by_steps(_saddle_nlp(), np.zeros(2))[1] ** 2 - 1.0 < -0.5   # the quick seed: one start
+    x = seeding.seed_by_steps(_saddle_nlp(), np.zeros(2), repair=True)
+    assert x[0] >= 1.0 - 1e-6 and x[1] ** 2 - 1.0 >= -1e-6, x   # the reference: the rows in numpy
+
+
+def test_a_re_seed_from_the_guess_alone_stays_on_the_line(monkeypatch):
+    """The planted fault: one re-seed start."""
+    monkeypatch.setattr(seeding, "RESEED_TRIES", 1)
+    x = seeding.seed_by_steps(_saddle_nlp(), np.zeros(2), repair=True)
+    assert x[1] ** 2 - 1.0 < -0.5, x

@@ -5,6 +5,7 @@ starts, so the whole NLP starts from a point that meets every step's own constra
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import logging
 
 import casadi as ca
@@ -62,7 +63,7 @@ def _seed_step(nlp: KeyframeNlp, blocks: dict, c: Constraint) -> int:
 def _seed_solver(nlp: KeyframeNlp, blocks: dict, step: int, extra: tuple = ()):
     """IPOPT for one step's own variables, built once per NLP: parameters are the other
     variables and the reference the step stays close to; None if the step has nothing to do.
-    ``extra`` are lazy constraints to include (those the eager solution came close to)."""
+    ``extra`` are lazy constraints to include (those a solution came close to)."""
     own = [(a, b, sym) for name, (a, b, sym) in blocks.items() if variable_step(name)[1] == step]
     rest = [(a, b, sym) for name, (a, b, sym) in blocks.items() if variable_step(name)[1] != step]
     cons = [c for c in nlp.constraints if not c.lazy and _seed_step(nlp, blocks, c) == step] + list(extra)
@@ -80,11 +81,13 @@ def _seed_solver(nlp: KeyframeNlp, blocks: dict, step: int, extra: tuple = ()):
 
 
 def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, seed: int = 0,
-                  deadline: Deadline | None = None) -> np.ndarray:
+                  deadline: Deadline | None = None, repair: bool = False) -> np.ndarray:
     """Improve ``guess`` step by step: solve each step's eager constraints for that step's own
-    variables (an IK-like small NLP), the other variables entering as fixed parameters. With
-    ``warm_start`` an arm's configuration starts from its previous keyframe's solution. Past
-    ``deadline`` the remaining steps keep their guess."""
+    variables (an IK-like small NLP), the other variables entering as fixed parameters, then
+    again with the lazy rows it comes close to (``_lazy_reseed``). With ``warm_start`` an arm's
+    configuration starts from its previous keyframe's solution. With ``repair`` a re-seed that
+    fails from its guess tries ``RESEED_TRIES`` starts. Past ``deadline`` the remaining steps
+    keep their guess."""
     guess = guess.copy()
     rng = np.random.default_rng(seed)
     lbx, ubx, home = nlp.bounds()
@@ -117,24 +120,30 @@ def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, 
                                             for _ in range(SEED_TRIES - 2)]
         best_x, _ = _seed_starts(entry, guess, starts, lbx, ubx, step, deadline)
         guess[idx] = best_x
-        guess[idx] = _lazy_reseed(nlp, blocks, step, guess, lbx, ubx, deadline)
+        guess[idx] = _lazy_reseed(nlp, blocks, step, guess, home, lbx, ubx, seed, deadline,
+                                  tries=RESEED_TRIES if repair else 1)
     return guess
 
 
 SEED_LAZY_ROUNDS = 3
 """Re-seeds of one step with the lazy rows its solution comes close to (each round adds the rows
 the previous one came close to)."""
+RESEED_TRIES = 3
+"""Starts of a re-seed, in order until one meets its rows: the current guess, the arms at home,
+then perturbations of the current guess (0.5 rad, seeded by the seeding's seed and the step)."""
 
 
-def _lazy_reseed(nlp: KeyframeNlp, blocks: dict, step: int, guess: np.ndarray, lbx, ubx,
-                 deadline: Deadline | None) -> np.ndarray:
-    """The step's own variables re-solved, from ``guess`` only, with the lazy collision rows the
-    guess comes close to (``_close_lazy``); while a re-seed's answer violates a lazy row it did not
-    include, the rows it comes close to join and the step is solved again from it (at most
-    ``SEED_LAZY_ROUNDS`` re-seeds). A re-seed that fails its own rows ends the rounds and the last
-    answer that met its rows stays. Other starts are not tried: with whole arm-arm blocks they
-    met IPOPT iterations of over a minute in MUMPS, beyond ``max_cpu_time``'s reach."""
+def _lazy_reseed(nlp: KeyframeNlp, blocks: dict, step: int, guess: np.ndarray, home: np.ndarray, lbx, ubx,
+                 seed: int, deadline: Deadline | None, tries: int = RESEED_TRIES) -> np.ndarray:
+    """The step's own variables re-solved with the lazy collision rows ``guess`` comes close to
+    (``_close_lazy``), from ``tries`` starts (``RESEED_TRIES``) until one meets them; while a
+    re-seed's answer violates a lazy row it did not include, the rows it comes close to join and
+    the step is solved again (at most ``SEED_LAZY_ROUNDS`` re-seeds). A re-seed that meets its
+    rows from no start ends the rounds, and the last answer that met its rows stays. Only the
+    close rows join: with whole arm-arm blocks (thousands of rows) single IPOPT iterations took
+    over a minute in MUMPS, beyond ``max_cpu_time``'s reach."""
     idx = nlp.cache[step][2]
+    rng = np.random.default_rng([seed, step])
     current = guess.copy()
     chosen: dict[int, tuple[Constraint, set]] = {}   # id(block) -> (block, its rows in the re-seed)
     for _ in range(SEED_LAZY_ROUNDS):
@@ -149,7 +158,11 @@ def _lazy_reseed(nlp: KeyframeNlp, blocks: dict, step: int, guess: np.ndarray, l
         key = (step, tuple((id(c), rows) for c, rows in picked))
         if key not in nlp.cache:
             nlp.cache[key] = _seed_solver(nlp, blocks, step, _rows_of(picked))
-        best_x, violation = _seed_starts(nlp.cache[key], current, [current[idx]], lbx, ubx, step, deadline)
+        start = current[idx]
+        perturbed = (np.clip(start + rng.normal(0.0, 0.5, idx.size), lbx[idx], ubx[idx])
+                     for _ in range(tries - 2))
+        starts = itertools.islice(itertools.chain((start, home[idx]), perturbed), tries)   # drawn if tried
+        best_x, violation = _seed_starts(nlp.cache[key], current, starts, lbx, ubx, step, deadline)
         if violation > CONSTRAINT_TOLERANCE:
             break
         current[idx] = best_x

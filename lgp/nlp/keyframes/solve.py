@@ -123,11 +123,13 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline |
     constraints involve only its own and earlier variables, so when every step's small NLP
     succeeds and the lazy rows hold, the step-wise point is feasible for the whole NLP and is
     returned as it is. Every start is seeded before any whole NLP is solved: a step-wise seed
-    costs a fraction of a second, a whole solve of a 6-9-step NLP one to three seconds. Only
-    when no seed is feasible is the whole NLP solved, from the seeds in start order, until one
-    solution is feasible. Arm-arm sphere pairs are added lazily: only the pairs a solution
-    brings close are constrained. Past ``deadline`` (``lgp.deadline``) no
-    further start, whole solve or lazy round begins.
+    costs a fraction of a second, a whole solve of a 6-9-step NLP one to three seconds. Seeds
+    are quick first (each re-seed from its guess only); when none is feasible, every start is
+    seeded again with repairs (``seed_by_steps(repair=True)``: a re-seed that fails from its
+    guess tries other starts), which cost seconds where they fail. Only when no seed is feasible is the whole NLP
+    solved, from the (repaired) seeds in start order, until one solution is feasible. Arm-arm
+    sphere pairs are added lazily: only the pairs a solution brings close are constrained. Past
+    ``deadline`` (``lgp.deadline``) no further start, whole solve or lazy round begins.
 
     With ``refine`` (robust mode) a feasible step-wise point is only the start: the whole NLP
     then minimises its cost (the robustness surrogate included) from it, and the result keeps
@@ -146,15 +148,24 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline |
     seeds: list[np.ndarray] = []
     for _ in range(1, first_start):   # the draws of the starts skipped: the later ones differ from them
         rng.normal(0.0, 0.6, x0.shape)
-    for attempt in range(first_start, first_start + starts):
+    tried: list[tuple[int, np.ndarray]] = []   # (attempt, initial guess) of every start seeded
+    for attempt, start in _starts(x0, lbx, ubx, rng, first_start, starts):
         if attempt > first_start and deadline is not None and deadline.passed():
             break   # the planner's time budget is spent: keep what the earlier starts found
-        guess = x0 if attempt == 0 else np.clip(x0 + rng.normal(0.0, 0.6, x0.shape), lbx, ubx)
-        if seed_steps:
-            guess = seed_by_steps(nlp, guess, warm_start=attempt == 0, seed=seed + attempt, deadline=deadline)
+        guess = seed_by_steps(nlp, start, warm_start=attempt == 0, seed=seed + attempt, deadline=deadline) \
+            if seed_steps else start
         if not nlp.violations(guess):  # the step-wise solution already satisfies everything
             return _feasible_seed(nlp, guess, lazy_rows, lazy_f, lbx, ubx, deadline, refine, len(seeds) + 1, t0)
         seeds.append(guess)
+        tried.append((attempt, start))
+    for k, (attempt, start) in enumerate(tried if seed_steps else ()):   # no quick seed is feasible:
+        if deadline is not None and deadline.passed():                  # seed again, repairing steps
+            break
+        guess = seed_by_steps(nlp, start, warm_start=attempt == 0, seed=seed + attempt, deadline=deadline,
+                              repair=True)
+        if not nlp.violations(guess):
+            return _feasible_seed(nlp, guess, lazy_rows, lazy_f, lbx, ubx, deadline, refine, len(seeds) + k + 1, t0)
+        seeds[k] = guess
     best = None
     for attempt, guess in enumerate(seeds):
         if attempt > 0 and deadline is not None and deadline.passed():
@@ -176,6 +187,13 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline |
                                 solve_time_s=time.perf_counter() - t0)
     feasible, neg_f, xv, violations = best
     return solution_at(nlp, xv, -neg_f, tuple(violations), feasible, len(seeds), time.perf_counter() - t0)
+
+
+def _starts(x0: np.ndarray, lbx, ubx, rng: np.random.Generator, first_start: int, starts: int):
+    """(attempt, initial guess) of every start, drawn as it is needed: the arms at home for start 0,
+    seeded perturbations (0.6 rad) of them for the others."""
+    for attempt in range(first_start, first_start + starts):
+        yield attempt, (x0 if attempt == 0 else np.clip(x0 + rng.normal(0.0, 0.6, x0.shape), lbx, ubx))
 
 
 def _feasible_seed(nlp: KeyframeNlp, guess, lazy_rows, lazy_f, lbx, ubx, deadline, refine: bool, tried: int,
