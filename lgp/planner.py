@@ -316,7 +316,8 @@ def _dynamic_check(problem: Problem, candidate: PlanResult, config: PlannerConfi
 
 def _motion_failed(paths, verification: Verification) -> bool:
     """Whether the check failed on the motion: a path that could not be made clear, or a mesh
-    penetration on the dense walk (e.g. hand against hand, which the sphere rows do not model)."""
+    penetration on the dense walk (e.g. hand against hand at a shared object, which the sphere rows
+    leave to the meshes)."""
     walk = verification.motion
     return any(not p.feasible for p in paths) or (walk is not None and bool(walk.penetrations))
 

@@ -90,3 +90,51 @@ def test_box_rows_follow_a_symbolic_box_pose():
     numeric = Box("b2", moved, box.size_m)
     expected = np.array(sphere_box_rows(ca.DM(centers), np.full(20, 0.03), numeric)).ravel()
     assert np.abs(np.array(f(moved)).ravel() - expected).max() < EXACT
+
+
+def _pinocchio_spheres(arm, q):
+    """World centres (k, 3) [m], radii, and hand / base flags of ``arm``'s link spheres at ``q``,
+    placed by Pinocchio (fingers at the opening their spheres were fitted at)."""
+    import pinocchio as pin
+    data = arm.model.createData()
+    pin.forwardKinematics(arm.model, data, q)
+    centres, radii, hand, base = [], [], [], []
+    for link in arm.spheres:
+        M = data.oMi[link.joint_id]
+        centres.append(link.centers_m @ M.rotation.T + M.translation)
+        radii.append(link.radii_m)
+        is_hand = link.link_name == arm.hand_frame or link.link_name in arm.finger_links
+        hand += [is_hand] * len(link.radii_m)
+        base += [link.joint_id <= 1] * len(link.radii_m)
+    return np.vstack(centres), np.concatenate(radii), np.array(hand), np.array(base)
+
+
+@pytest.mark.parametrize("other_engaged", [False, True])
+def test_arm_arm_rows_count_hands_only_against_an_idle_arm(other_engaged):
+    """Reference: every sphere pair of the two arms placed by Pinocchio, d² − (r1 + r2 + c)² in
+    numpy, base spheres left out, hand against hand left out only when the other arm touches
+    something (here: arm1 declared on the bottle)."""
+    from lgp.nlp import keyframes
+    from lgp.nlp.collision import World, collision_rows
+    from problems import bottle
+    problem = bottle.problem(arms=2)
+    arm0, arm1 = problem.arms
+    functions = {arm.name: keyframes.ArmFunctions(arm) for arm in problem.arms}
+    rng = np.random.default_rng(4)
+    clearance = 0.005
+    for _ in range(3):
+        q = {arm.name: rng.uniform(arm.model.lowerPositionLimit, arm.model.upperPositionLimit) for arm in (arm0, arm1)}
+        opening = {arm.name: arm.finger_geometry_opening_m for arm in (arm0, arm1)}
+        touch = frozenset({("arm1", "bottle")}) if other_engaged else frozenset()
+        world = World(q, opening, dict(problem.objects), {}, touch)
+        rows = dict((name, expr) for name, expr, _ in collision_rows(problem, functions, world, ("arm0",), clearance))
+        got = np.sort(np.array(ca.DM(rows["arm0 clear of arm1"])).ravel())
+        a, ra, ha, ba = _pinocchio_spheres(arm0, q["arm0"])
+        b, rb, hb, bb = _pinocchio_spheres(arm1, q["arm1"])
+        d2 = np.sum((a[:, None, :] - b[None, :, :]) ** 2, axis=2) - (ra[:, None] + rb[None, :] + clearance) ** 2
+        keep = ~ba[:, None] & ~bb[None, :]
+        if other_engaged:
+            keep &= ~(ha[:, None] & hb[None, :])
+        expected = np.sort(d2[keep])
+        assert got.shape == expected.shape
+        np.testing.assert_allclose(got, expected, atol=1e-9)

@@ -9,6 +9,8 @@ the same NLP with that repair planted away.
 
 from __future__ import annotations
 
+import importlib
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -95,12 +97,12 @@ def test_one_lazy_round_leaves_the_row_its_answer_comes_close_to_violated(monkey
     assert _disc_values(x)[0] >= -1e-6 and _disc_values(x)[1] < -1e-4, x
 
 
-def _saddle_nlp() -> keyframes.KeyframeNlp:
+def _saddle_nlp(home_y: float = 0.5) -> keyframes.KeyframeNlp:
     """One step, p in R² (home (0, 0.5)), the eager row p_x >= 1 and the lazy row p_y² >= 1, whose
     gradient vanishes on p_y = 0: a re-seed started at the eager answer (1, 0) from the guess
     (0, 0) cannot leave that line, one started at home can."""
     nlp = keyframes.KeyframeNlp(None, None, {})
-    p = nlp.variable("p_s0", 2, -5.0, 5.0, np.array([0.0, 0.5]))
+    p = nlp.variable("p_s0", 2, -5.0, 5.0, np.array([0.0, home_y]))
     nlp.add(0, "reach", "p_x at least 1", p[0], 1.0, ca.inf)
     nlp.add(0, "reach", "away from the line", p[1] ** 2 - 1.0, 0.0, ca.inf, lazy=True)
     return nlp
@@ -117,3 +119,21 @@ def test_a_re_seed_from_the_guess_alone_stays_on_the_line(monkeypatch):
     monkeypatch.setattr(seeding, "RESEED_TRIES", 1)
     x = seeding.seed_by_steps(_saddle_nlp(), np.zeros(2), repair=True)
     assert x[1] ** 2 - 1.0 < -0.5, x
+
+
+def test_solve_repairs_the_quick_seeds_before_any_whole_solve(monkeypatch):
+    """``keyframes.solve`` on the saddle NLP with home on the line (p = 0) and whole solves
+    forbidden: the quick seed stays on the line, the repaired one leaves it (its perturbed
+    start); planted fault: a repair pass that repairs nothing."""
+    solve_module = importlib.import_module("lgp.nlp.keyframes.solve")
+
+    def no_whole_solve(*args, **kwargs):
+        raise AssertionError("a whole solve began")
+
+    monkeypatch.setattr(solve_module, "_lazy_solve", no_whole_solve)
+    solution = keyframes.solve(_saddle_nlp(home_y=0.0), starts=1)
+    assert solution.success and solution.x[0] >= 1.0 - 1e-6 and solution.x[1] ** 2 - 1.0 >= -1e-6, solution.x
+    quick = solve_module.seed_by_steps
+    monkeypatch.setattr(solve_module, "seed_by_steps", lambda nlp, guess, repair=False, **kw: quick(nlp, guess, **kw))
+    with pytest.raises(AssertionError, match="a whole solve began"):
+        keyframes.solve(_saddle_nlp(home_y=0.0), starts=1)

@@ -10,8 +10,10 @@ every movable object at its current pose (symbolic where the NLP chooses it). Pa
   (its hand and fingers skip the objects it touches by declaration, and the object it holds);
 * the objects it holds against the support, every box, cylinder, other object and the other
   arms' spheres (skipping the bodies they touch by declaration);
-* its spheres against the other arms' spheres (hand against hand excepted: hands meet at a
-  shared object by design; the mesh verification checks that pair).
+* its spheres against the other arms' spheres (hand against hand excepted where the other arm
+  touches or holds something: hands meet at a shared object by design, and the mesh
+  verification checks that pair; against an idle arm, e.g. one parked at home while this one
+  works beside it, hands count too).
 
 Every row is ``>= 0`` when the pair keeps ``clearance_m``. Support rows are linear in the sphere
 heights; the others are squared distances minus squared (radius + clearance) [m²],
@@ -100,7 +102,8 @@ def collision_rows(problem, functions: dict, world: World, acting, clearance_m: 
                     out.append((f"{arm} clear of {obj} {shape.name}", rows, True))
         for other, fo in functions.items():
             if other != arm and fo.sphere_centers is not None:
-                rows = _pair_function(f, fo, clearance_m)(q, w, world.q[other], world.opening_m[other])
+                hands = not _engaged(world, other)
+                rows = _pair_function(f, fo, clearance_m, hands)(q, w, world.q[other], world.opening_m[other])
                 out.append((f"{arm} clear of {other}", rows, True))
         for obj, (holder, _) in world.held.items():
             if holder == arm:
@@ -171,17 +174,25 @@ def _object_function(f, shape, clearance_m: float, skip_hand: bool) -> ca.Functi
     return f.collision_cache[key][1]
 
 
-def _pair_function(f, fo, clearance_m: float) -> ca.Function:
+def _engaged(world: World, arm: str) -> bool:
+    """Whether ``arm`` touches or holds anything in ``world`` (its hand may then meet another
+    hand at a shared object by design)."""
+    return any(a == arm for a, _ in world.touch) or any(holder == arm for holder, _ in world.held.values())
+
+
+def _pair_function(f, fo, clearance_m: float, hands: bool = False) -> ca.Function:
     """(q, opening, q_other, opening_other) -> the arm-arm rows of ``f``'s arm against ``fo``'s,
-    built once."""
-    key = ("pair", fo.arm.name, clearance_m)
+    hand against hand included if ``hands``, built once."""
+    key = ("pair", fo.arm.name, clearance_m, hands)
     if key not in f.collision_cache:
         q_other, w_other = ca.SX.sym("q_other", fo.kin.nq), ca.SX.sym("w_other")
         a_all, b_all = f.sphere_centers(f.kin.q, f.w), fo.sphere_centers(q_other, w_other)
         na, nb = a_all.shape[1], b_all.shape[1]
         i, j = np.meshgrid(np.arange(na), np.arange(nb))
         i, j = i.ravel(), j.ravel()
-        keep = ~(f.sphere_hand_mask[i] & fo.sphere_hand_mask[j]) & ~f.sphere_base_mask[i] & ~fo.sphere_base_mask[j]
+        keep = ~f.sphere_base_mask[i] & ~fo.sphere_base_mask[j]
+        if not hands:
+            keep &= ~(f.sphere_hand_mask[i] & fo.sphere_hand_mask[j])
         rows = _pairs(a_all, b_all, i[keep], j[keep], f.sphere_radii[i[keep]] + fo.sphere_radii[j[keep]] + clearance_m)
         f.collision_cache[key] = ca.Function(f"pair_{fo.arm.name}", [f.kin.q, f.w, q_other, w_other], [rows])
     return f.collision_cache[key]

@@ -158,9 +158,9 @@ class ArmFunctions:
         self.sphere_radii = np.array(radii)
         self.sphere_table_mask = np.array(on_table, dtype=bool)
         self.sphere_hand_mask = ~np.array(between_arms, dtype=bool)
-        """Hand and finger spheres: not checked against the other arm's hand and fingers, which
-        they meet at shared objects by design (held bottle, cap), nor against an object the
-        step declares they touch."""
+        """Hand and finger spheres: not checked against the hand and fingers of another arm that
+        touches or holds something, which they meet at shared objects by design (held bottle,
+        cap), nor against an object the step declares they touch."""
         self.sphere_base_mask = np.array(near_base, dtype=bool)
         """Spheres of the base and first link: they turn in place at the base and are left out
         of the arm-arm rows (the cell's bases stand far apart; verification checks the meshes)."""
