@@ -121,19 +121,22 @@ def test_a_re_seed_from_the_guess_alone_stays_on_the_line(monkeypatch):
     assert x[1] ** 2 - 1.0 < -0.5, x
 
 
-def test_solve_repairs_the_quick_seeds_before_any_whole_solve(monkeypatch):
-    """``keyframes.solve`` on the saddle NLP with home on the line (p = 0) and whole solves
-    forbidden: the quick seed stays on the line, the repaired one leaves it (its perturbed
-    start); planted fault: a repair pass that repairs nothing."""
+def test_solve_repairs_the_quick_seeds_after_the_first_whole_solve_fails(monkeypatch):
+    """``keyframes.solve`` on the saddle NLP with home on the line (p = 0) and whole solves that
+    return their start unchanged (failing): the quick seed stays on the line, the repaired one
+    leaves it (its perturbed start) after one whole solve; planted fault: a repair pass that
+    repairs nothing."""
     solve_module = importlib.import_module("lgp.nlp.keyframes.solve")
+    calls = []
 
-    def no_whole_solve(*args, **kwargs):
-        raise AssertionError("a whole solve began")
+    def failing_whole_solve(nlp, lazy_rows, lazy_f, guess, *args):
+        calls.append(guess.copy())
+        return guess, 0.0
 
-    monkeypatch.setattr(solve_module, "_lazy_solve", no_whole_solve)
+    monkeypatch.setattr(solve_module, "_lazy_solve", failing_whole_solve)
     solution = keyframes.solve(_saddle_nlp(home_y=0.0), starts=1)
     assert solution.success and solution.x[0] >= 1.0 - 1e-6 and solution.x[1] ** 2 - 1.0 >= -1e-6, solution.x
+    assert len(calls) == 1 and calls[0][1] ** 2 - 1.0 < -0.5   # one whole solve, from the quick seed
     quick = solve_module.seed_by_steps
     monkeypatch.setattr(solve_module, "seed_by_steps", lambda nlp, guess, repair=False, **kw: quick(nlp, guess, **kw))
-    with pytest.raises(AssertionError, match="a whole solve began"):
-        keyframes.solve(_saddle_nlp(home_y=0.0), starts=1)
+    assert not keyframes.solve(_saddle_nlp(home_y=0.0), starts=1).success

@@ -123,11 +123,14 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline |
     constraints involve only its own and earlier variables, so when every step's small NLP
     succeeds and the lazy rows hold, the step-wise point is feasible for the whole NLP and is
     returned as it is. Every start is seeded before any whole NLP is solved: a step-wise seed
-    costs a fraction of a second, a whole solve of a 6-9-step NLP one to three seconds. Seeds
-    are quick first (each re-seed from its guess only); when none is feasible, every start is
-    seeded again with repairs (``seed_by_steps(repair=True)``: a re-seed that fails from its
-    guess tries other starts), which cost seconds where they fail. Only when no seed is feasible is the whole NLP
-    solved, from the (repaired) seeds in start order, until one solution is feasible. Arm-arm
+    costs a fraction of a second, a whole solve of a 6-9-step NLP one to ten seconds. Seeds
+    are quick first (each re-seed from its guess only); when none is feasible, the whole NLP is
+    solved from the first; when that fails too, every start is seeded again with repairs
+    (``seed_by_steps(repair=True)``: a re-seed that fails from its guess tries other starts,
+    seconds where they fail), and the whole NLP is solved from the other (repaired) seeds in
+    start order until one solution is feasible. The first whole solve comes before the repairs
+    because a coupling between steps (an arm twisting the nut beside the arm holding the beam)
+    defeats every step-wise repair but not the whole NLP (0.9 s, where the repairs spent 8 s). Arm-arm
     sphere pairs are added lazily: only the pairs a solution brings close are constrained. Past
     ``deadline`` (``lgp.deadline``) no further start, whole solve or lazy round begins.
 
@@ -158,29 +161,32 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline |
             return _feasible_seed(nlp, guess, lazy_rows, lazy_f, lbx, ubx, deadline, refine, len(seeds) + 1, t0)
         seeds.append(guess)
         tried.append((attempt, start))
-    for k, (attempt, start) in enumerate(tried if seed_steps else ()):   # no quick seed is feasible:
-        if deadline is not None and deadline.passed():                  # seed again, repairing steps
-            break
-        guess = seed_by_steps(nlp, start, warm_start=attempt == 0, seed=seed + attempt, deadline=deadline,
-                              repair=True)
-        if not nlp.violations(guess):
-            return _feasible_seed(nlp, guess, lazy_rows, lazy_f, lbx, ubx, deadline, refine, len(seeds) + k + 1, t0)
-        seeds[k] = guess
     best = None
-    for attempt, guess in enumerate(seeds):
-        if attempt > 0 and deadline is not None and deadline.passed():
+    for k in range(len(seeds)):   # whole solves: from the first quick seed, then from the repaired others
+        if k > 0 and deadline is not None and deadline.passed():
             break
         try:
-            xv, objective = _lazy_solve(nlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline)
+            xv, objective = _lazy_solve(nlp, lazy_rows, lazy_f, seeds[k], lbx, ubx, deadline)
         except RuntimeError as err:  # IPOPT evaluation errors are recorded, not raised
-            log.info("IPOPT start %d failed: %s", attempt, err)
-            continue
-        violations = nlp.violations(xv)
-        candidate = (not violations, -objective, xv, violations)
-        if best is None or candidate[:2] > best[:2]:
-            best = candidate
-        if not violations:
-            break
+            log.info("IPOPT start %d failed: %s", k, err)
+            xv = None
+        if xv is not None:
+            violations = nlp.violations(xv)
+            candidate = (not violations, -objective, xv, violations)
+            if best is None or candidate[:2] > best[:2]:
+                best = candidate
+            if not violations:
+                break
+        if k == 0 and seed_steps:   # the first whole solve failed: seed every start again, repairing steps
+            for i, (attempt, start) in enumerate(tried):
+                if deadline is not None and deadline.passed():
+                    break
+                repaired = seed_by_steps(nlp, start, warm_start=attempt == 0, seed=seed + attempt,
+                                         deadline=deadline, repair=True)
+                if not nlp.violations(repaired):
+                    return _feasible_seed(nlp, repaired, lazy_rows, lazy_f, lbx, ubx, deadline, refine,
+                                          len(seeds) + i + 1, t0)
+                seeds[i] = repaired
     if best is None:
         return KeyframeSolution(False, x0, float("inf"), (("IPOPT failed at every start", float("inf")),),
                                 configurations={}, params={}, starts=starts,
