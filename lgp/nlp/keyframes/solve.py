@@ -129,9 +129,9 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline |
     (``seed_by_steps(repair=True)``: a re-seed that fails from its guess tries other starts,
     seconds where they fail), and the whole NLP is solved from the other (repaired) seeds in
     start order until one solution is feasible. The first whole solve comes before the repairs
-    because a coupling between steps (an arm twisting the nut beside the arm holding the beam)
-    defeats every step-wise repair but not the whole NLP (0.9 s, where the repairs spent 8 s). Arm-arm
-    sphere pairs are added lazily: only the pairs a solution brings close are constrained. Past
+    because a coupling between steps (one arm working beside another arm's fixture grasp)
+    defeats every step-wise repair but not the whole NLP (0.9 s, where the repairs spent 8 s).
+    Arm-arm sphere pairs are added lazily: only the pairs a solution brings close are constrained. Past
     ``deadline`` (``lgp.deadline``) no further start, whole solve or lazy round begins.
 
     With ``refine`` (robust mode) a feasible step-wise point is only the start: the whole NLP
