@@ -15,6 +15,16 @@ step a violated constraint belongs to. Its prefixes are re-solved when a later s
 with one of them that reaches that step, i.e. when the analysis can spare that skeleton's whole
 NLP; a failure no later skeleton resembles costs nothing more. Like the NLP itself, a conflict is
 a local solver's verdict, not a proof of infeasibility.
+
+A failure late in a skeleton has no failing prefix to learn (the TT+VF skeletons of two arms
+fail at their last step, the second arm's cap pick where the first placed the bottle in the vise
+beyond its reach). :class:`PartConflict` learns the step with its support instead
+(``lgp.step_support``: the steps its task rows read, e.g. that bottle's pick and placement): their
+rows alone are a relaxation of the whole NLP, and a failing part rules out every later skeleton
+with a step of the same label and the same support, found from the labels alone, before the
+skeleton's force pre-check or NLP is built. Parts are solved for the violated steps of a failed
+NLP, and, once some NLP of the search has failed, for each new part of a skeleton before its
+whole NLP (a part is solved once per search: its verdict is kept).
 """
 
 from __future__ import annotations
@@ -25,6 +35,7 @@ from lgp.deadline import Deadline
 from lgp.logic import Skeleton
 from lgp.nlp import keyframes
 from lgp.problem import Problem
+from lgp.step_support import ActionTable, nlp_support, part_nlp, symbolic_support
 
 MAX_PREFIX_SOLVES = 2
 """Prefix NLPs re-solved per noted failure, shortest first (from the prefix ending at the earliest
@@ -84,18 +95,111 @@ class _Failure:
     solves: int = 0
 
 
-class ConflictStore:
-    """The failures a search has noted, the conflicts learned from them, and the prefixes seen to
-    solve (never re-solved)."""
+@dataclass(frozen=True)
+class PartConflict:
+    """A step and its support (``lgp.step_support``) whose task rows failed the keyframe NLP alone."""
 
-    def __init__(self):
+    step_action: str
+    actions: tuple[str, ...]
+    """Labels of the support's steps in skeleton order (``step_action`` among them)."""
+    clearances: bool
+    """The step's clearance rows were part of it (else its task rows only)."""
+    reason: str
+    found_in: tuple[str, ...]
+
+    def describe(self) -> str:
+        others = [a for a in self.actions if a != self.step_action]
+        rows = "all its rows" if self.clearances else "its task rows"
+        return (f"its step {self.step_action} ({rows}) with the {len(others)} steps it depends on "
+                f"({' -> '.join(others) or 'none'}) failed the keyframe NLP alone: {self.reason} "
+                f"(learned from {' -> '.join(self.found_in)})")
+
+
+MAX_EXPLAINED_STEPS = 2
+"""Violated steps of a failed NLP whose parts are solved, worst violation first."""
+
+
+class ConflictStore:
+    """The failures a search has noted, the conflicts learned from them, the prefixes seen to
+    solve (never re-solved), and the verdicts on step parts (``PartConflict``, or None where the
+    part solved)."""
+
+    def __init__(self, arms: frozenset[str] = frozenset()):
         self.conflicts: list[Conflict] = []
         self.feasible: set[tuple[str, ...]] = set()
         self.failures: list[_Failure] = []
+        self.arms = frozenset(arms)
+        self.actions = ActionTable()
+        self.parts: dict[tuple[str, tuple[str, ...], bool], PartConflict | None] = {}
 
-    def ruling_out(self, skeleton: Skeleton) -> Conflict | None:
+    @property
+    def learned(self) -> int:
+        """Conflicts learned so far: failing prefixes and failing parts."""
+        return len(self.conflicts) + sum(v is not None for v in self.parts.values())
+
+    def ruling_out(self, skeleton: Skeleton) -> Conflict | PartConflict | None:
         """The first learned conflict that rules ``skeleton`` out, or None."""
-        return next((c for c in self.conflicts if c.rules_out(skeleton)), None)
+        prefix_conflict = next((c for c in self.conflicts if c.rules_out(skeleton)), None)
+        if prefix_conflict is not None:
+            return prefix_conflict
+        failed = {(label, clearances) for (label, _, clearances), verdict in self.parts.items() if verdict is not None}
+        for step, act in enumerate(skeleton.actions):
+            for clearances in (False, True):
+                if (act.label, clearances) not in failed:
+                    continue
+                support = symbolic_support(skeleton, step, self.arms, self.actions, clearances)
+                key = None if support is None else (
+                    act.label, tuple(skeleton.actions[i].label for i in sorted(support)), clearances)
+                if key is not None and self.parts.get(key) is not None:
+                    return self.parts[key]
+        return None
+
+    def check_parts(self, nlp: keyframes.KeyframeNlp, steps, *, starts: int, seed: int, time_per_step_s: float,
+                    deadline: Deadline) -> PartConflict | None:
+        """Solve the parts of ``steps`` of ``nlp`` not judged yet, in order, until one fails (its
+        conflict is returned; None if all solve): each step's task rows with its support, then, if
+        those solve, with its own clearance rows too. A part is judged only where its symbolic
+        support agrees with the NLP's (the key that later skeletons match by labels)."""
+        self.actions.learn(nlp)
+        skeleton = nlp.skeleton
+        for step in steps:
+            if skeleton.actions[step].name in keyframes.MOVE_ACTIONS:
+                continue
+            for clearances in (False, True):
+                if deadline.passed():
+                    return None
+                conflict = self._judge(nlp, step, clearances, starts=starts, seed=seed,
+                                       deadline=deadline, time_per_step_s=time_per_step_s)
+                if conflict is not None:
+                    return conflict
+        return None
+
+    def _judge(self, nlp: keyframes.KeyframeNlp, step: int, clearances: bool, *, starts: int, seed: int,
+               deadline: Deadline, time_per_step_s: float) -> PartConflict | None:
+        """The verdict on one part (kept: solved once per search), its conflict if it fails."""
+        skeleton = nlp.skeleton
+        support = symbolic_support(skeleton, step, self.arms, self.actions, clearances)
+        if support is None or support != nlp_support(nlp, step, clearances):
+            return None
+        key = (skeleton.actions[step].label, tuple(skeleton.actions[i].label for i in sorted(support)), clearances)
+        if key not in self.parts:
+            part = part_nlp(nlp, support, step if clearances else None)
+            if not part.constraints:
+                return None
+            result = keyframes.solve(part, starts=starts, seed=seed,
+                                     deadline=deadline.within(time_per_step_s * len(support)))
+            worst = "; ".join(f"{label} (violated by {v:.2e})" for label, v in result.violations[:2])
+            self.parts[key] = None if result.success else PartConflict(key[0], key[1], clearances, worst,
+                                                                       skeleton.names)
+        return self.parts[key]
+
+    def explain_failure(self, nlp: keyframes.KeyframeNlp, solution: keyframes.KeyframeSolution, **solve_args
+                        ) -> PartConflict | None:
+        """The part conflict explaining a failed NLP: the parts of its steps with violated task
+        rows (worst first, ``MAX_EXPLAINED_STEPS`` of them) solved alone; None if each solves."""
+        task = {c.label: c.step for c in nlp.constraints if not c.collision}
+        steps = list(dict.fromkeys(task[label] for label, _ in solution.violations if label in task))
+        return self.check_parts(nlp, steps[:MAX_EXPLAINED_STEPS], **solve_args)
 
     def note_failure(self, nlp: keyframes.KeyframeNlp, solution: keyframes.KeyframeSolution) -> None:
         """Remember a failed NLP's skeleton and the closed prefixes from its earliest violated step on."""

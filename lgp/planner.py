@@ -15,9 +15,12 @@ included); one that fails it is recorded ``verification_failed`` and the search 
 moves are then timed (toppra) and, with ``replay``, the whole plan is simulated in MuJoCo
 (``lgp.sim.plan_replay``): a plan that fails that dynamic check is recorded ``replay_failed`` and
 is not the answer either. A skeleton whose NLP fails is explained where it can be: the shortest
-prefix of it whose NLP fails alone becomes a conflict (``lgp.conflicts``) that defers every later
-skeleton beginning with it to the end of the search, where each still gets its own NLP; and
-within one length, the skeletons least like those that failed go first (``lgp.search_order``). A
+prefix of it whose NLP fails alone, or a failing step whose rows with those of the steps it
+depends on fail alone (its *part*; judged as soon as no quick seed is feasible, before the whole
+NLP), becomes a conflict (``lgp.conflicts``) that defers every later skeleton beginning with that
+prefix or holding that part to the end of the search, where each still gets its own NLP. Within
+one length, skeletons whose moves leave an arm in the other's way go last (``lgp.move_order``),
+and those least like the ones that failed go first (``lgp.search_order``). A
 strategy is thus given up only when its skeletons are pruned by the pre-check or have failed
 their own NLPs, or the budget ends (``nlp_tries_per_strategy`` is an optional cap).
 Every skeleton tried leaves a ``SkeletonRecord`` saying what happened and why.
@@ -30,12 +33,14 @@ import math
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
+from functools import partial
 
-from lgp.conflicts import Conflict, ConflictStore
+from lgp.conflicts import MAX_EXPLAINED_STEPS, Conflict, ConflictStore, PartConflict
 from lgp.deadline import Deadline
 from lgp.errors import ConfigError, LgpError, ModelError
 from lgp.force_reachability import force_reachability
 from lgp.logic import Skeleton, enumerate_skeletons
+from lgp.move_order import blocking_moves
 from lgp.move_timing import time_paths
 from lgp.nlp import keyframes
 from lgp.nlp.paths import PathSegment, plan_paths
@@ -69,16 +74,18 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
     best: _Candidate | None = None
     solved_signatures: set = set()
     nlp_failures: dict = {}
-    conflicts = ConflictStore()
     arm_names = frozenset(arm.name for arm in problem.arms)
+    conflicts = ConflictStore(arm_names)
     cap = config.max_length if config.max_length is not None else (FIRST_HORIZON if config.mode == "best" else None)
     longest, proof = 0, None
     failed_skeletons: list[tuple[str, ...]] = []   # cost an NLP and failed: later ones unlike them go first
     deferred: list[Skeleton] = []   # ruled out by a learned conflict: solved on their own at the end
     retrying: set[tuple[str, ...]] = set()
     budget_end = Deadline(wall_end_s=t_start + config.time_budget_s)
+    in_the_way = partial(blocking_moves, agents=arm_names, movers=frozenset(keyframes.MOVE_ACTIONS),
+                         objects=frozenset(problem.objects))
     searched = away_from_failures(enumerate_skeletons(problem.initial, problem.goal, problem.actions, cap,
-                                                      config.forbid, config.allow), failed_skeletons)
+                                                      config.forbid, config.allow), failed_skeletons, rank=in_the_way)
     for skeleton in _then_deferred(searched, deferred, retrying):
         if budget_end.passed():
             records.append(SkeletonRecord("-", (), "skipped", "time budget exhausted"))
@@ -136,9 +143,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
                 continue
             t_nlp = time.perf_counter()   # the analysis' seconds are times["conflicts"]
             nlp = keyframes.build(problem, skeleton, functions, choices, sigmas, clearance_m=config.clearance_m)
-            solution = keyframes.solve(nlp, starts=config.nlp_starts, seed=config.seed,
-                                       deadline=budget_end.within(config.nlp_time_per_step_s * len(skeleton)),
-                                       refine=config.robust)
+            solution, explained = _solve_explained(conflicts, nlp, config, budget_end, times)
         except ModelError as err:
             records.append(SkeletonRecord(strategy, skeleton.names, "not_modelled", str(err)))
             continue
@@ -152,6 +157,9 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
             nlp_failures[signature] = nlp_failures.get(signature, 0) + 1
             worst = "; ".join(f"{label} (violated by {v:.2e})" for label, v in solution.violations[:3])
             conflicts.note_failure(nlp, solution)
+            part = explained or _check_parts(conflicts, nlp, None, config, budget_end, times, solution)
+            if part is not None:
+                worst += f"; explained: {part.describe()}"
             failed_skeletons.append(skeleton.names)
             records.append(SkeletonRecord(strategy, skeleton.names, "nlp_infeasible", worst,
                                           time_s=time.perf_counter() - t_sk))
@@ -225,7 +233,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
         out_of_time = any(r.outcome == "skipped" and "time budget" in r.reason for r in records)
         tried = sum(r.outcome != "skipped" for r in records)
         reason = (f"time budget of {config.time_budget_s:g} s exhausted after {tried} skeletons, none feasible"
-                  if out_of_time else _exhausted_reason(cap, longest, proof, records, len(conflicts.conflicts))) + (
+                  if out_of_time else _exhausted_reason(cap, longest, proof, records, conflicts.learned)) + (
             f" ({failed} solved but failed the verification)" if failed else "") + (
             f" ({replay_failed} verified but failed the MuJoCo replay)" if replay_failed else "")
         return PlanResult(False, "", (), math.inf, 0.0, tuple(records), times, reason)
@@ -290,6 +298,45 @@ def _learn_conflict(conflicts: ConflictStore, problem, skeleton, functions, choi
                                         time_per_step_s=config.nlp_time_per_step_s, deadline=deadline)
     except (ModelError, RuntimeError) as err:   # no conflict learned: the skeleton gets its own NLP
         log.info("conflict analysis before %s failed: %s", " -> ".join(skeleton.names), err)
+        return None
+    finally:
+        times["conflicts"] = times.get("conflicts", 0.0) + time.perf_counter() - t0
+
+
+def _solve_explained(conflicts: ConflictStore, nlp, config: PlannerConfig, deadline: Deadline, times: dict):
+    """(solution, the part conflict that ended it early or None): ``nlp`` solved, and where no
+    quick seed is feasible, the parts of the steps every seed violates judged first (a failing one
+    ends the solve, ``keyframes.solve(explain=...)``). The parts' seconds go to times["conflicts"],
+    not to the NLP's."""
+    conflicts.actions.learn(nlp)
+    explained: list[PartConflict] = []
+
+    def explain(steps):
+        part = _check_parts(conflicts, nlp, steps[:MAX_EXPLAINED_STEPS], config, deadline, times)
+        explained.extend([part] if part is not None else [])
+        return part is not None
+    before = times.get("conflicts", 0.0)
+    solution = keyframes.solve(nlp, starts=config.nlp_starts, seed=config.seed, refine=config.robust,
+                               deadline=deadline.within(config.nlp_time_per_step_s * len(nlp.skeleton)),
+                               explain=explain)
+    times["nlp"] -= times.get("conflicts", 0.0) - before   # the caller adds the whole solve's seconds
+    return solution, (explained[0] if explained else None)
+
+
+def _check_parts(conflicts: ConflictStore, nlp, steps, config: PlannerConfig, deadline: Deadline, times: dict,
+                 failed=None) -> PartConflict | None:
+    """The part conflict (``lgp.conflicts``) of ``steps`` of ``nlp`` solved before its whole NLP, or
+    with ``failed`` (its failed solution) the one explaining that failure; None if every part
+    solves; seconds to times["conflicts"]."""
+    t0 = time.perf_counter()
+    solve_args = {"starts": config.nlp_starts, "seed": config.seed, "time_per_step_s": config.nlp_time_per_step_s,
+                  "deadline": deadline}
+    try:
+        if failed is not None:
+            return conflicts.explain_failure(nlp, failed, **solve_args)
+        return conflicts.check_parts(nlp, steps, **solve_args)
+    except (ModelError, RuntimeError) as err:   # no conflict learned: the skeleton keeps its own NLP
+        log.info("part analysis of %s failed: %s", " -> ".join(nlp.skeleton.names), err)
         return None
     finally:
         times["conflicts"] = times.get("conflicts", 0.0) + time.perf_counter() - t0

@@ -11,7 +11,7 @@ search's order). With no failure yet it is the search's order exactly.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 
 from lgp.logic import Skeleton
 
@@ -36,10 +36,12 @@ def likeness(skeleton: Skeleton, failed: Sequence[tuple[str, ...]]) -> int:
 
 
 def away_from_failures(skeletons: Iterable[Skeleton], failed: Sequence[tuple[str, ...]],
-                       lookahead: int = LOOKAHEAD) -> Iterator[Skeleton]:
+                       lookahead: int = LOOKAHEAD, rank: Callable[[Skeleton], int] | None = None
+                       ) -> Iterator[Skeleton]:
     """``skeletons`` (shortest first) reordered within each length: next, among the first
     ``lookahead`` of the current length, the least like the ``failed`` ones (action labels; the
-    caller appends to it as skeletons fail, and each choice reads it anew)."""
+    caller appends to it as skeletons fail, and each choice reads it anew); with ``rank``, the
+    lowest rank first, then the least like the failed ones."""
     source = iter(skeletons)
     buffer: list[Skeleton] = []
     exhausted = False
@@ -53,4 +55,4 @@ def away_from_failures(skeletons: Iterable[Skeleton], failed: Sequence[tuple[str
             return
         level = len(buffer[0])
         same = [i for i, s in enumerate(buffer) if len(s) == level]
-        yield buffer.pop(min(same, key=lambda i: (likeness(buffer[i], failed), i)))
+        yield buffer.pop(min(same, key=lambda i: (rank(buffer[i]) if rank else 0, likeness(buffer[i], failed), i)))

@@ -123,13 +123,16 @@ def test_a_conflict_learned_from_an_unreachable_pick_prunes_every_skeleton_that_
     learned = ("move(arm0)", "pick(arm0, bottle, table)")
     assert failed and failed[0].actions[:2] == learned
     assert pruned and all(r.actions[:2] == learned for r in pruned)
-    assert all("its first 2 steps (move(arm0) -> pick(arm0, bottle, table)) failed the keyframe NLP alone"
-               in r.reason for r in pruned)
-    # GT+SF(M)'s other skeletons (12 steps, the bottle moved twice) are deferred by the conflict,
-    # then each gets its own NLP, which fails too (the pick is out of reach), and the search ends
-    # with the skeleton space, not the time budget
-    assert len(pruned) >= 2 and {r.strategy for r in pruned} == {"GT+SF(M)"}
-    assert {r.actions for r in pruned} <= {r.actions for r in failed[1:]}
+    # the pick's own task rows (its part: it depends on no other step) fail alone
+    assert all("its step pick(arm0, bottle, table) (its task rows) with the 0 steps it depends on (none) failed "
+               "the keyframe NLP alone" in r.reason for r in pruned)
+    # the other skeletons (FT+SF(M) and GT+SF(M), the 12-step ones moving the bottle twice) are
+    # deferred by the conflict before their force pre-check, then each gets its own pre-check and
+    # NLP, which fails too (the pick is out of reach), and the search ends with the skeleton
+    # space, not the time budget
+    assert len(pruned) >= 2 and {r.strategy for r in pruned} == {"GT+SF(M)", "FT+SF(M)"}
+    retried = failed[1:] + [r for r in result.records if r.outcome == "pruned"]   # FT: by its force pre-check
+    assert {r.actions for r in pruned} <= {r.actions for r in retried}
     assert "skeleton space ends" in result.reason
     assert "deferred by 1 learned conflicts and failed on their own" in result.reason
 

@@ -300,7 +300,7 @@ def _solve_interior(nlp, world, step, label, arm, a, b, n: int, seed: int, previ
         k_world = world.at(arm, q_k)
         for name, expr, lazy in collision.collision_rows(nlp.problem, nlp.functions, k_world, (arm,),
                                                          nlp.clearance_m):
-            path_nlp.add(step, f"{label} {where}", name, expr, 0.0, ca.inf, lazy=lazy)
+            path_nlp.add(step, f"{label} {where}", name, expr, 0.0, ca.inf, lazy=lazy, collision=True)
     for k in range(n + 1):
         path_nlp.cost += ca.sumsqr(path[k + 1] - path[k])
     solution = solve(path_nlp, starts=1, seed=seed, seed_steps=False)

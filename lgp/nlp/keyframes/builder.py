@@ -262,4 +262,4 @@ def _add_chain_constraints(nlp: KeyframeNlp, ctx: StepContext, sem, params: dict
 
 def _add_collisions(nlp: KeyframeNlp, step: int, label: str, world, arm: str, prefix: str) -> None:
     for name, expr, lazy in collision.collision_rows(nlp.problem, nlp.functions, world, (arm,), nlp.clearance_m):
-        nlp.add(step, label, prefix + name, expr, 0.0, ca.inf, lazy=lazy)
+        nlp.add(step, label, prefix + name, expr, 0.0, ca.inf, lazy=lazy, collision=True)

@@ -53,6 +53,9 @@ class Constraint:
     lazy: bool = False
     """Lazy blocks (joint torques, boxes, cylinders, arm pairs) enter the solve only row by row,
     once a solution comes close to violating them (``LAZY_ACTIVATION_M2``)."""
+    collision: bool = False
+    """A clearance block (``lgp.nlp.collision``); the others are the step's task rows (poses,
+    grasps, chains, torques, approaches)."""
 
     @property
     def label(self) -> str:
@@ -229,8 +232,8 @@ class KeyframeNlp:
                                np.broadcast_to(initial, size).astype(float)))
         return x
 
-    def add(self, step, action, name, expr, lower, upper, lazy: bool = False) -> None:
-        self.constraints.append(Constraint(step, action, name, expr, lower, upper, lazy))
+    def add(self, step, action, name, expr, lower, upper, lazy: bool = False, collision: bool = False) -> None:
+        self.constraints.append(Constraint(step, action, name, expr, lower, upper, lazy, collision))
 
     def object_pose(self, obj: str):
         if obj in self.attached:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 
 import casadi as ca
 import numpy as np
@@ -115,7 +116,8 @@ def _lazy_solve(nlp: KeyframeNlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline):
 
 
 def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline | None = None,
-          seed_steps: bool = True, refine: bool = False, first_start: int = 0) -> KeyframeSolution:
+          seed_steps: bool = True, refine: bool = False, first_start: int = 0,
+          explain: Callable[[list[int]], bool] | None = None) -> KeyframeSolution:
     """Solve with IPOPT from ``starts`` seeded initial guesses; keep the best feasible one.
 
     Every start is first improved step by step (``seed_by_steps``); start 0 begins at the
@@ -143,6 +145,11 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline |
 
     ``first_start`` numbers the first start: from 1 on, every start is a random perturbation
     (other than those of starts ``1..first_start - 1``), for a solution unlike the default one.
+
+    ``explain(steps)``, when given, is asked once no quick seed is feasible, with the steps whose
+    rows every quick seed violates (ascending); if it returns True (it showed the NLP cannot be
+    met there, e.g. by a relaxation: ``lgp.conflicts``), the solve ends unsuccessful at the first
+    seed without any whole solve.
     """
     t0 = time.perf_counter()
     lbx, ubx, x0 = nlp.bounds()
@@ -161,6 +168,9 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline |
             return _feasible_seed(nlp, guess, lazy_rows, lazy_f, lbx, ubx, deadline, refine, len(seeds) + 1, t0)
         seeds.append(guess)
         tried.append((attempt, start))
+    if explain is not None and seeds and explain(_steps_violated_by_all(nlp, seeds)):
+        return solution_at(nlp, seeds[0], None, tuple(nlp.violations(seeds[0])), False, len(seeds),
+                           time.perf_counter() - t0)
     best = None
     for k in range(len(seeds)):   # whole solves: from the first quick seed, then from the repaired others
         if k > 0 and deadline is not None and deadline.passed():
@@ -193,6 +203,13 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline |
                                 solve_time_s=time.perf_counter() - t0)
     feasible, neg_f, xv, violations = best
     return solution_at(nlp, xv, -neg_f, tuple(violations), feasible, len(seeds), time.perf_counter() - t0)
+
+
+def _steps_violated_by_all(nlp: KeyframeNlp, points: list[np.ndarray]) -> list[int]:
+    """The steps with a violated row at every one of ``points``, ascending."""
+    step_of = {c.label: c.step for c in nlp.constraints}
+    per_point = [{step_of[label] for label, _ in nlp.violations(x) if label in step_of} for x in points]
+    return sorted(set.intersection(*per_point)) if per_point else []
 
 
 def _starts(x0: np.ndarray, lbx, ubx, rng: np.random.Generator, first_start: int, starts: int):
