@@ -115,6 +115,10 @@ class PartConflict:
                 f"(learned from {' -> '.join(self.found_in)})")
 
 
+PART_STARTS = 6
+"""Starts of a part's NLP (at least): a part declared failing defers skeletons, so it gets more
+starts than a whole NLP; each costs a fraction of a second (a one-step part is an IK whose
+approach poses a start can meet on the wrong branch)."""
 MAX_EXPLAINED_STEPS = 2
 """Violated steps of a failed NLP whose parts are solved, worst violation first."""
 
@@ -186,7 +190,7 @@ class ConflictStore:
             part = part_nlp(nlp, support, step if clearances else None)
             if not part.constraints:
                 return None
-            result = keyframes.solve(part, starts=starts, seed=seed,
+            result = keyframes.solve(part, starts=max(starts, PART_STARTS), seed=seed,
                                      deadline=deadline.within(time_per_step_s * len(support)))
             worst = "; ".join(f"{label} (violated by {v:.2e})" for label, v in result.violations[:2])
             self.parts[key] = None if result.success else PartConflict(key[0], key[1], clearances, worst,

@@ -143,7 +143,7 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
                 continue
             t_nlp = time.perf_counter()   # the analysis' seconds are times["conflicts"]
             nlp = keyframes.build(problem, skeleton, functions, choices, sigmas, clearance_m=config.clearance_m)
-            solution, explained = _solve_explained(conflicts, nlp, config, budget_end, times)
+            solution, explained = _solve_explained(conflicts, nlp, config, budget_end, times, parts=not retried)
         except ModelError as err:
             records.append(SkeletonRecord(strategy, skeleton.names, "not_modelled", str(err)))
             continue
@@ -157,7 +157,8 @@ def solve(problem: Problem, config: PlannerConfig | None = None) -> PlanResult:
             nlp_failures[signature] = nlp_failures.get(signature, 0) + 1
             worst = "; ".join(f"{label} (violated by {v:.2e})" for label, v in solution.violations[:3])
             conflicts.note_failure(nlp, solution)
-            part = explained or _check_parts(conflicts, nlp, None, config, budget_end, times, solution)
+            part = explained or (None if retried else _check_parts(conflicts, nlp, None, config, budget_end, times,
+                                                                   solution))
             if part is not None:
                 worst += f"; explained: {part.describe()}"
             failed_skeletons.append(skeleton.names)
@@ -303,11 +304,12 @@ def _learn_conflict(conflicts: ConflictStore, problem, skeleton, functions, choi
         times["conflicts"] = times.get("conflicts", 0.0) + time.perf_counter() - t0
 
 
-def _solve_explained(conflicts: ConflictStore, nlp, config: PlannerConfig, deadline: Deadline, times: dict):
-    """(solution, the part conflict that ended it early or None): ``nlp`` solved, and where no
-    quick seed is feasible, the parts of the steps every seed violates judged first (a failing one
-    ends the solve, ``keyframes.solve(explain=...)``). The parts' seconds go to times["conflicts"],
-    not to the NLP's."""
+def _solve_explained(conflicts: ConflictStore, nlp, config: PlannerConfig, deadline: Deadline, times: dict,
+                     parts: bool = True):
+    """(solution, the part conflict that ended it early or None): ``nlp`` solved, and with
+    ``parts``, where no quick seed is feasible, the parts of the steps every seed violates judged
+    first (a failing one ends the solve, ``keyframes.solve(explain=...)``; a deferred skeleton's
+    own NLP runs without them). The parts' seconds go to times["conflicts"], not to the NLP's."""
     conflicts.actions.learn(nlp)
     explained: list[PartConflict] = []
 
@@ -318,7 +320,7 @@ def _solve_explained(conflicts: ConflictStore, nlp, config: PlannerConfig, deadl
     before = times.get("conflicts", 0.0)
     solution = keyframes.solve(nlp, starts=config.nlp_starts, seed=config.seed, refine=config.robust,
                                deadline=deadline.within(config.nlp_time_per_step_s * len(nlp.skeleton)),
-                               explain=explain)
+                               explain=explain if parts else None)
     times["nlp"] -= times.get("conflicts", 0.0) - before   # the caller adds the whole solve's seconds
     return solution, (explained[0] if explained else None)
 
