@@ -109,11 +109,13 @@ def _pinocchio_spheres(arm, q):
     return np.vstack(centres), np.concatenate(radii), np.array(hand), np.array(base)
 
 
-@pytest.mark.parametrize("other_engaged", [False, True])
-def test_arm_arm_rows_count_hands_only_against_an_idle_arm(other_engaged):
+@pytest.mark.parametrize("touch", [frozenset(), frozenset({("arm1", "bottle")}),
+                                   frozenset({("arm1", "bottle"), ("arm0", "bottle")})])
+def test_arm_arm_rows_leave_out_hands_only_where_both_arms_share_an_object(touch):
     """Reference: every sphere pair of the two arms placed by Pinocchio, d² − (r1 + r2 + c)² in
-    numpy, base spheres left out, hand against hand left out only when the other arm touches
-    something (here: arm1 declared on the bottle)."""
+    numpy, base spheres left out, hand against hand left out only when both arms touch a common
+    object (here: both declared on the bottle; arm1 alone on it, e.g. a fixture while arm0
+    moves, keeps them)."""
     from lgp.nlp import keyframes
     from lgp.nlp.collision import World, collision_rows
     from problems import bottle
@@ -125,7 +127,6 @@ def test_arm_arm_rows_count_hands_only_against_an_idle_arm(other_engaged):
     for _ in range(3):
         q = {arm.name: rng.uniform(arm.model.lowerPositionLimit, arm.model.upperPositionLimit) for arm in (arm0, arm1)}
         opening = {arm.name: arm.finger_geometry_opening_m for arm in (arm0, arm1)}
-        touch = frozenset({("arm1", "bottle")}) if other_engaged else frozenset()
         world = World(q, opening, dict(problem.objects), {}, touch)
         rows = dict((name, expr) for name, expr, _ in collision_rows(problem, functions, world, ("arm0",), clearance))
         got = np.sort(np.array(ca.DM(rows["arm0 clear of arm1"])).ravel())
@@ -133,7 +134,7 @@ def test_arm_arm_rows_count_hands_only_against_an_idle_arm(other_engaged):
         b, rb, hb, bb = _pinocchio_spheres(arm1, q["arm1"])
         d2 = np.sum((a[:, None, :] - b[None, :, :]) ** 2, axis=2) - (ra[:, None] + rb[None, :] + clearance) ** 2
         keep = ~ba[:, None] & ~bb[None, :]
-        if other_engaged:
+        if len(touch) == 2:
             keep &= ~(ha[:, None] & hb[None, :])
         expected = np.sort(d2[keep])
         assert got.shape == expected.shape

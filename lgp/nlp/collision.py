@@ -10,10 +10,11 @@ every movable object at its current pose (symbolic where the NLP chooses it). Pa
   (its hand and fingers skip the objects it touches by declaration, and the object it holds);
 * the objects it holds against the support, every box, cylinder, other object and the other
   arms' spheres (skipping the bodies they touch by declaration);
-* its spheres against the other arms' spheres (hand against hand excepted where the other arm
-  touches or holds something: hands meet at a shared object by design, and the mesh
-  verification checks that pair; against an idle arm, e.g. one parked at home while this one
-  works beside it, hands count too).
+* its spheres against the other arms' spheres (hand against hand excepted where both arms touch
+  or hold a common object, directly or through a held one: hands meet there by design, and the
+  mesh verification checks that pair; against an idle arm, e.g. one parked at home while this
+  one works beside it, and against a fixture arm while this one moves towards it, hands count
+  too: a move's fingers went 1.6-2.9 mm into a fixture hand the rows did not see).
 
 Every row is ``>= 0`` when the pair keeps ``clearance_m``. Support rows are linear in the sphere
 heights; the others are squared distances minus squared (radius + clearance) [m²],
@@ -102,7 +103,7 @@ def collision_rows(problem, functions: dict, world: World, acting, clearance_m: 
                     out.append((f"{arm} clear of {obj} {shape.name}", rows, True))
         for other, fo in functions.items():
             if other != arm and fo.sphere_centers is not None:
-                hands = not _engaged(world, other)
+                hands = not _sharing(world, arm, other)
                 rows = _pair_function(f, fo, clearance_m, hands)(q, w, world.q[other], world.opening_m[other])
                 out.append((f"{arm} clear of {other}", rows, True))
         for obj, (holder, _) in world.held.items():
@@ -174,10 +175,16 @@ def _object_function(f, shape, clearance_m: float, skip_hand: bool) -> ca.Functi
     return f.collision_cache[key][1]
 
 
-def _engaged(world: World, arm: str) -> bool:
-    """Whether ``arm`` touches or holds anything in ``world`` (its hand may then meet another
-    hand at a shared object by design)."""
-    return any(a == arm for a, _ in world.touch) or any(holder == arm for holder, _ in world.held.values())
+def _engaged_with(world: World, arm: str) -> set[str]:
+    """The objects ``arm`` holds or touches in ``world``, and the bodies its held objects touch."""
+    held = {obj for obj, (holder, _) in world.held.items() if holder == arm}
+    return held | {b for a, b in world.touch if a == arm or a in held}
+
+
+def _sharing(world: World, arm: str, other: str) -> bool:
+    """Whether ``arm`` and ``other`` are engaged with a common object (their hands may then meet
+    there by design)."""
+    return bool(_engaged_with(world, arm) & _engaged_with(world, other))
 
 
 def _pair_function(f, fo, clearance_m: float, hands: bool = False) -> ca.Function:
