@@ -42,9 +42,10 @@ class SkeletonRecord:
     """What happened to one skeleton.
 
     ``outcome`` is one of: pruned (force pre-check), pruned_by_conflict (it begins with a prefix
-    whose NLP failed alone, ``lgp.conflicts``: deferred, a later record of the same skeleton has
-    its own NLP's outcome if the budget lasted), nlp_infeasible (labelled violations),
-    solved, robust_infeasible (solved, but Pr[success] = 0 in robust mode: never chosen),
+    whose NLP failed alone, or holds a step part that failed alone, ``lgp.conflicts``: deferred,
+    a later record of the same skeleton has its own NLP's outcome if the budget lasted),
+    nlp_infeasible (labelled violations), solved, robust_infeasible (solved, but Pr[success] = 0
+    in robust mode: never chosen),
     not_modelled (the domain lacks keyframe constraints for an action), nlp_error (CasADi or
     IPOPT raised), verification_failed (solved, but its paths or the dense mesh walk found a
     collision or a loose grasp: never chosen), replay_failed (verified, but the MuJoCo replay
