@@ -163,8 +163,8 @@ class ConflictStore:
         """Solve the parts of ``steps`` of ``nlp`` not judged yet, in order, until one fails (its
         conflict is returned; None if all solve): each step's task rows with its support, then, if
         those solve, with its own clearance rows too. A part is judged only where its symbolic
-        support agrees with the NLP's (the key that later skeletons match by labels)."""
-        self.actions.learn(nlp)
+        support agrees with the NLP's (the key that later skeletons match by labels). ``nlp``'s
+        actions must be learned (``self.actions.learn``, done once per built NLP)."""
         skeleton = nlp.skeleton
         for step in steps:
             if skeleton.actions[step].name in keyframes.MOVE_ACTIONS:

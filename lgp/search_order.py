@@ -44,15 +44,19 @@ def away_from_failures(skeletons: Iterable[Skeleton], failed: Sequence[tuple[str
     lowest rank first, then the least like the failed ones."""
     source = iter(skeletons)
     buffer: list[Skeleton] = []
+    ranks: dict[int, int] = {}   # id(skeleton) -> its rank, computed once while it is buffered
     exhausted = False
     while True:
         while not exhausted and len(buffer) < lookahead and (not buffer or len(buffer[-1]) == len(buffer[0])):
             try:
                 buffer.append(next(source))
+                ranks[id(buffer[-1])] = rank(buffer[-1]) if rank else 0
             except StopIteration:
                 exhausted = True
         if not buffer:
             return
         level = len(buffer[0])
         same = [i for i, s in enumerate(buffer) if len(s) == level]
-        yield buffer.pop(min(same, key=lambda i: (rank(buffer[i]) if rank else 0, likeness(buffer[i], failed), i)))
+        chosen = buffer.pop(min(same, key=lambda i: (ranks[id(buffer[i])], likeness(buffer[i], failed), i)))
+        del ranks[id(chosen)]
+        yield chosen

@@ -175,14 +175,19 @@ def symbolic_support(skeleton: Skeleton, step: int, arms: frozenset[str], table:
     return frozenset(support)
 
 
+def _column_steps(nlp: KeyframeNlp) -> np.ndarray:
+    """The step of each column of ``nlp``'s x (its variable's ``_s<step>``), cached on it."""
+    if "column steps" not in nlp.cache:
+        nlp.cache["column steps"] = np.concatenate(
+            [np.full(sym.numel(), variable_step(name)[1]) for name, sym, *_ in nlp.variables])
+    return nlp.cache["column steps"]
+
+
 def _task_row_steps(nlp: KeyframeNlp) -> list[tuple[int, frozenset[int]]]:
     """(step, steps of the variables it reads) of every task block of ``nlp``, cached on it."""
     if "task row steps" not in nlp.cache:
         task = [c for c in nlp.constraints if not c.collision]
-        column_step, i = np.zeros(nlp.x().numel(), dtype=int), 0
-        for name, sym, *_ in nlp.variables:
-            column_step[i:i + sym.numel()] = variable_step(name)[1]
-            i += sym.numel()
+        column_step = _column_steps(nlp)
         rows, cols = ca.jacobian_sparsity(ca.vertcat(*[c.expr for c in task]), nlp.x()).get_triplet() \
             if task else ([], [])
         row_block = np.repeat(np.arange(len(task)), [c.expr.numel() for c in task])
@@ -199,7 +204,7 @@ def _step_row_steps(nlp: KeyframeNlp, step: int) -> frozenset[int]:
     if not rows:
         return frozenset({step})
     _, cols = ca.jacobian_sparsity(ca.vertcat(*rows), nlp.x()).get_triplet()
-    column_step = np.concatenate([np.full(sym.numel(), variable_step(name)[1]) for name, sym, *_ in nlp.variables])
+    column_step = _column_steps(nlp)
     return frozenset(int(column_step[c]) for c in set(cols)) | {step}
 
 
