@@ -35,7 +35,7 @@ from lgp.deadline import Deadline
 from lgp.logic import Skeleton
 from lgp.nlp import keyframes
 from lgp.problem import Problem
-from lgp.step_support import ActionTable, nlp_support, part_nlp, symbolic_support
+from lgp.step_support import ActionTable, nlp_support, part_nlp, symbolic_support, whole_point
 
 MAX_PREFIX_SOLVES = 2
 """Prefix NLPs re-solved per noted failure, shortest first (from the prefix ending at the earliest
@@ -159,12 +159,14 @@ class ConflictStore:
         return None
 
     def check_parts(self, nlp: keyframes.KeyframeNlp, steps, *, starts: int, seed: int, time_per_step_s: float,
-                    deadline: Deadline) -> PartConflict | None:
+                    deadline: Deadline, points: dict | None = None) -> PartConflict | None:
         """Solve the parts of ``steps`` of ``nlp`` not judged yet, in order, until one fails (its
         conflict is returned; None if all solve): each step's task rows with its support, then, if
         those solve, with its own clearance rows too. A part is judged only where its symbolic
         support agrees with the NLP's (the key that later skeletons match by labels). ``nlp``'s
-        actions must be learned (``self.actions.learn``, done once per built NLP)."""
+        actions must be learned (``self.actions.learn``, done once per built NLP). ``points``, if
+        given, gets step -> the solution (in ``nlp``'s variables, ``whole_point``) of the last part
+        of that step solved here."""
         skeleton = nlp.skeleton
         for step in steps:
             if skeleton.actions[step].name in keyframes.MOVE_ACTIONS:
@@ -173,13 +175,13 @@ class ConflictStore:
                 if deadline.passed():
                     return None
                 conflict = self._judge(nlp, step, clearances, starts=starts, seed=seed,
-                                       deadline=deadline, time_per_step_s=time_per_step_s)
+                                       deadline=deadline, time_per_step_s=time_per_step_s, points=points)
                 if conflict is not None:
                     return conflict
         return None
 
     def _judge(self, nlp: keyframes.KeyframeNlp, step: int, clearances: bool, *, starts: int, seed: int,
-               deadline: Deadline, time_per_step_s: float) -> PartConflict | None:
+               deadline: Deadline, time_per_step_s: float, points: dict | None = None) -> PartConflict | None:
         """The verdict on one part (kept: solved once per search), its conflict if it fails."""
         skeleton = nlp.skeleton
         support = symbolic_support(skeleton, step, self.arms, self.actions, clearances)
@@ -195,6 +197,8 @@ class ConflictStore:
             worst = "; ".join(f"{label} (violated by {v:.2e})" for label, v in result.violations[:2])
             self.parts[key] = None if result.success else PartConflict(key[0], key[1], clearances, worst,
                                                                        skeleton.names)
+            if result.success and points is not None:
+                points[step] = whole_point(nlp, part, result.x)
         return self.parts[key]
 
     def explain_failure(self, nlp: keyframes.KeyframeNlp, solution: keyframes.KeyframeSolution, **solve_args

@@ -308,15 +308,17 @@ def _solve_explained(conflicts: ConflictStore, nlp, config: PlannerConfig, deadl
                      parts: bool = True):
     """(solution, the part conflict that ended it early or None): ``nlp`` solved, and with
     ``parts``, where no quick seed is feasible, the parts of the steps every seed violates judged
-    first (a failing one ends the solve, ``keyframes.solve(explain=...)``; a deferred skeleton's
-    own NLP runs without them). The parts' seconds go to times["conflicts"], not to the NLP's."""
+    first (a failing one ends the solve, ``keyframes.solve(explain=...)``, solved ones seed the
+    whole NLP; a deferred skeleton's own NLP runs without them). The parts' seconds go to
+    times["conflicts"], not to the NLP's."""
     conflicts.actions.learn(nlp)
     explained: list[PartConflict] = []
 
-    def explain(steps):
-        part = _check_parts(conflicts, nlp, steps[:MAX_EXPLAINED_STEPS], config, deadline, times)
+    def explain(steps) -> keyframes.Explanation:
+        points: dict = {}
+        part = _check_parts(conflicts, nlp, steps[:MAX_EXPLAINED_STEPS], config, deadline, times, points=points)
         explained.extend([part] if part is not None else [])
-        return part is not None
+        return keyframes.Explanation(part is not None, tuple(points.values()))
     before = times.get("conflicts", 0.0)
     solution = keyframes.solve(nlp, starts=config.nlp_starts, seed=config.seed, refine=config.robust,
                                deadline=deadline.within(config.nlp_time_per_step_s * len(nlp.skeleton)),
@@ -326,17 +328,18 @@ def _solve_explained(conflicts: ConflictStore, nlp, config: PlannerConfig, deadl
 
 
 def _check_parts(conflicts: ConflictStore, nlp, steps, config: PlannerConfig, deadline: Deadline, times: dict,
-                 failed=None) -> PartConflict | None:
+                 failed=None, points: dict | None = None) -> PartConflict | None:
     """The part conflict (``lgp.conflicts``) of ``steps`` of ``nlp`` solved before its whole NLP, or
     with ``failed`` (its failed solution) the one explaining that failure; None if every part
-    solves; seconds to times["conflicts"]."""
+    solves; ``points`` gets the solved parts' points (``ConflictStore.check_parts``); seconds to
+    times["conflicts"]."""
     t0 = time.perf_counter()
     solve_args = {"starts": config.nlp_starts, "seed": config.seed, "time_per_step_s": config.nlp_time_per_step_s,
                   "deadline": deadline}
     try:
         if failed is not None:
             return conflicts.explain_failure(nlp, failed, **solve_args)
-        return conflicts.check_parts(nlp, steps, **solve_args)
+        return conflicts.check_parts(nlp, steps, points=points, **solve_args)
     except (ModelError, RuntimeError) as err:   # no conflict learned: the skeleton keeps its own NLP
         log.info("part analysis of %s failed: %s", " -> ".join(nlp.skeleton.names), err)
         return None

@@ -240,3 +240,19 @@ def part_nlp(nlp: KeyframeNlp, steps: frozenset[int], clearances_of: int | None 
     part.ipopt_options = dict(nlp.ipopt_options)
     part.cost = PART_REGULARISATION * sum((ca.sumsqr(v.x - ca.DM(v.initial)) for v in part.variables), ca.SX(0.0))
     return part
+
+
+def whole_point(nlp: KeyframeNlp, part: KeyframeNlp, x_part: np.ndarray) -> np.ndarray:
+    """A point of ``nlp``'s variables: ``x_part`` (a point of ``part``, a ``part_nlp`` of it) on the
+    part's variables, ``nlp``'s initial values on the others."""
+    _, _, point = nlp.bounds()
+    point = point.copy()
+    start, offset = {}, 0
+    for v in nlp.variables:
+        start[v.name] = offset
+        offset += len(v.initial)
+    offset = 0
+    for v in part.variables:
+        point[start[v.name]:start[v.name] + len(v.initial)] = x_part[offset:offset + len(v.initial)]
+        offset += len(v.initial)
+    return point

@@ -23,7 +23,7 @@ from lgp.move_order import blocking_moves
 from lgp.nlp import keyframes
 from lgp.scoring import force_choices
 from lgp.search_order import away_from_failures
-from lgp.step_support import ActionTable, _Reader, nlp_support, part_nlp, symbolic_support
+from lgp.step_support import ActionTable, _Reader, nlp_support, part_nlp, symbolic_support, whole_point
 from problems import bottle, nut
 
 MOVERS = frozenset(keyframes.MOVE_ACTIONS)
@@ -120,6 +120,12 @@ def test_a_part_has_the_whole_nlps_rows_at_the_same_point(built):
             np.testing.assert_allclose(values[k:k + b - a], whole[a:b], rtol=1e-9, atol=1e-9)
             k += b - a
         assert any(c.collision for c in part.constraints) == clearances
+        # the part's point in the whole NLP's layout: x on the part's columns, the initial guess elsewhere
+        point = whole_point(nlp, part, x_part)
+        mine = np.concatenate([columns[v.name] for v in part.variables])
+        others = np.setdiff1d(np.arange(x.size), mine)
+        np.testing.assert_array_equal(point[mine], x[mine])
+        np.testing.assert_array_equal(point[others], nlp.bounds()[2][others])
     # the planted fault: a support without the bottle's placement leaves that step's variables free
     broken = part_nlp(nlp, frozenset({0, last}))
     with pytest.raises(RuntimeError):
@@ -179,12 +185,53 @@ def test_an_explained_seed_failure_ends_the_solve_before_any_whole_solve(monkeyp
 
     def explain(steps):
         asked.append(steps)
-        return True
+        return keyframes.Explanation(True)
     solution = keyframes.solve(_two_step_nlp(), starts=2, explain=explain)
     assert not solution.success and whole == [] and asked == [[1]]   # step 1 fails in every seed
     # the planted fault: an explanation that shows nothing lets the whole solves run
-    solution = keyframes.solve(_two_step_nlp(), starts=2, explain=lambda steps: False)
+    solution = keyframes.solve(_two_step_nlp(), starts=2, explain=lambda steps: keyframes.Explanation(False))
     assert not solution.success and len(whole) >= 1
+
+
+def _placement_nlp() -> keyframes.KeyframeNlp:
+    """A free choice at step 0 (a in [-5, 5], like a placement) that step 1 needs: b = a and b >= 2.
+    Seeded in order from 0, step 0 keeps a = 0 and step 1 cannot be met; the part of step 1
+    (both steps' rows) chooses a = 2."""
+    nlp = keyframes.KeyframeNlp(None, None, {})
+    a = nlp.variable("a_s0", 1, -5.0, 5.0, 0.0)
+    b = nlp.variable("b_s1", 1, -5.0, 5.0, 0.0)
+    nlp.add(0, "place", "a on the table", a, -5.0, 5.0)
+    nlp.add(1, "twist", "b where a is", b - a, 0.0, 0.0)
+    nlp.add(1, "twist", "b at least 2", b, 2.0, ca.inf)
+    return nlp
+
+
+def test_a_solved_part_seeds_the_whole_nlp_where_the_step_wise_seeds_fail(monkeypatch):
+    solve_module = importlib.import_module("lgp.nlp.keyframes.solve")
+    whole = []
+    real = solve_module._lazy_solve
+
+    def counted(*args, **kwargs):
+        whole.append(1)
+        return real(*args, **kwargs)
+    monkeypatch.setattr(solve_module, "_lazy_solve", counted)
+    nlp = _placement_nlp()
+    part = part_nlp(nlp, frozenset({0, 1}))
+    solved = keyframes.solve(part, starts=1)
+    assert solved.success and solved.x[0] >= 2.0 - 1e-6
+    point = whole_point(nlp, part, solved.x)
+    whole.clear()   # the part itself needed its whole solve
+    asked = []
+
+    def explain(steps):
+        asked.append(steps)
+        return keyframes.Explanation(False, (point,))
+    solution = keyframes.solve(nlp, starts=2, explain=explain)
+    assert asked == [[1]] and solution.success and whole == []   # met by seeding the part's point
+    assert not nlp.violations(solution.x)
+    # the planted fault: without the part's point the step-wise seeds fail and a whole solve is needed
+    solution = keyframes.solve(nlp, starts=2, explain=lambda steps: keyframes.Explanation(False))
+    assert len(whole) >= 1
 
 
 def test_the_search_takes_the_lowest_rank_of_each_length_first_and_never_crosses_lengths():

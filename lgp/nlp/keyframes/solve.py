@@ -7,6 +7,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -24,6 +25,16 @@ LAZY_ACTIVATION_M2 = 0.01
 margins (dimensionless) when within 1 % of the limit."""
 LAZY_ROUNDS = 3
 """Re-solves allowed for adding lazy rows."""
+
+
+@dataclass(frozen=True)
+class Explanation:
+    """What ``solve``'s ``explain`` hook found for the steps every quick seed violates."""
+
+    infeasible: bool
+    """True if it showed the NLP cannot be met there (e.g. a failing relaxation, ``lgp.conflicts``)."""
+    points: tuple[np.ndarray, ...] = ()
+    """Points in the NLP's variable layout that meet those steps' relaxations: seeds for the whole NLP."""
 
 
 def _lazy_rows(nlp: KeyframeNlp):
@@ -117,7 +128,7 @@ def _lazy_solve(nlp: KeyframeNlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline):
 
 def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline | None = None,
           seed_steps: bool = True, refine: bool = False, first_start: int = 0,
-          explain: Callable[[list[int]], bool] | None = None) -> KeyframeSolution:
+          explain: Callable[[list[int]], Explanation] | None = None) -> KeyframeSolution:
     """Solve with IPOPT from ``starts`` seeded initial guesses; keep the best feasible one.
 
     Every start is first improved step by step (``seed_by_steps``); start 0 begins at the
@@ -147,9 +158,14 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline |
     (other than those of starts ``1..first_start - 1``), for a solution unlike the default one.
 
     ``explain(steps)``, when given, is asked once no quick seed is feasible, with the steps whose
-    rows every quick seed violates (ascending); if it returns True (it showed the NLP cannot be
-    met there, e.g. by a relaxation: ``lgp.conflicts``), the solve ends unsuccessful at the first
-    seed without any whole solve.
+    rows every quick seed violates (ascending). If its :class:`Explanation` is ``infeasible``, the
+    solve ends unsuccessful at the first seed without any whole solve. Otherwise each of its
+    ``points`` (a relaxation's solution: those steps met with the steps their rows read) is
+    seeded step by step with repairs, keeping its values where they meet their rows; the first
+    whole solves then start from the first quick seed and these part seeds, the one with the
+    smallest largest violation first, before the repairs.
+    A relaxation chooses the earlier steps for the failing one (the bottle's placement on the
+    table for a later twist of its cap), which no step-wise seed, choosing in order, can.
     """
     t0 = time.perf_counter()
     lbx, ubx, x0 = nlp.bounds()
@@ -168,41 +184,73 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline |
             return _feasible_seed(nlp, guess, lazy_rows, lazy_f, lbx, ubx, deadline, refine, len(seeds) + 1, t0)
         seeds.append(guess)
         tried.append((attempt, start))
-    if explain is not None and seeds and explain(_steps_violated_by_all(nlp, seeds)):
-        return solution_at(nlp, seeds[0], None, tuple(nlp.violations(seeds[0])), False, len(seeds),
-                           time.perf_counter() - t0)
-    best = None
-    for k in range(len(seeds)):   # whole solves: from the first quick seed, then from the repaired others
-        if k > 0 and deadline is not None and deadline.passed():
-            break
-        try:
-            xv, objective = _lazy_solve(nlp, lazy_rows, lazy_f, seeds[k], lbx, ubx, deadline)
-        except RuntimeError as err:  # IPOPT evaluation errors are recorded, not raised
-            log.info("IPOPT start %d failed: %s", k, err)
-            xv = None
-        if xv is not None:
-            violations = nlp.violations(xv)
-            candidate = (not violations, -objective, xv, violations)
-            if best is None or candidate[:2] > best[:2]:
-                best = candidate
-            if not violations:
+    part_seeds: list[np.ndarray] = []
+    if explain is not None and seeds:
+        explanation = explain(_steps_violated_by_all(nlp, seeds))
+        if explanation.infeasible:
+            return solution_at(nlp, seeds[0], None, tuple(nlp.violations(seeds[0])), False, len(seeds),
+                               time.perf_counter() - t0)
+        for point in explanation.points:
+            if deadline is not None and deadline.passed():
                 break
-        if k == 0 and seed_steps:   # the first whole solve failed: seed every start again, repairing steps
-            for i, (attempt, start) in enumerate(tried):
-                if deadline is not None and deadline.passed():
-                    break
-                repaired = seed_by_steps(nlp, start, warm_start=attempt == 0, seed=seed + attempt,
-                                         deadline=deadline, repair=True)
-                if not nlp.violations(repaired):
-                    return _feasible_seed(nlp, repaired, lazy_rows, lazy_f, lbx, ubx, deadline, refine,
-                                          len(seeds) + i + 1, t0)
-                seeds[i] = repaired
+            guess = seed_by_steps(nlp, point, warm_start=False, seed=seed, deadline=deadline, repair=True)
+            if not nlp.violations(guess):
+                return _feasible_seed(nlp, guess, lazy_rows, lazy_f, lbx, ubx, deadline, refine,
+                                      len(seeds) + len(part_seeds) + 1, t0)
+            part_seeds.append(guess)
+    best = None
+
+    def whole(guess, start: str) -> bool:
+        """The whole NLP from ``guess``; True when it is feasible (``best`` keeps the best answer)."""
+        nonlocal best
+        try:
+            xv, objective = _lazy_solve(nlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline)
+        except RuntimeError as err:  # IPOPT evaluation errors are recorded, not raised
+            log.info("IPOPT from %s failed: %s", start, err)
+            return False
+        violations = nlp.violations(xv)
+        candidate = (not violations, -objective, xv, violations)
+        if best is None or candidate[:2] > best[:2]:
+            best = candidate
+        return not violations
+    # whole solves: from the first quick seed and the part seeds, the least violated first; then,
+    # after repairing every start, from the other starts
+    first = sorted([seeds[0], *part_seeds], key=lambda guess: _largest_violation(nlp, guess))
+    if not _any_whole(first, whole, deadline):
+        for i, (attempt, start) in enumerate(tried if seed_steps else ()):
+            if deadline is not None and deadline.passed():
+                break
+            repaired = seed_by_steps(nlp, start, warm_start=attempt == 0, seed=seed + attempt,
+                                     deadline=deadline, repair=True)
+            if not nlp.violations(repaired):
+                return _feasible_seed(nlp, repaired, lazy_rows, lazy_f, lbx, ubx, deadline, refine,
+                                      len(seeds) + i + 1, t0)
+            seeds[i] = repaired
+        _any_whole(seeds[1:], whole, deadline, first_always=False)
     if best is None:
         return KeyframeSolution(False, x0, float("inf"), (("IPOPT failed at every start", float("inf")),),
                                 configurations={}, params={}, starts=starts,
                                 solve_time_s=time.perf_counter() - t0)
     feasible, neg_f, xv, violations = best
     return solution_at(nlp, xv, -neg_f, tuple(violations), feasible, len(seeds), time.perf_counter() - t0)
+
+
+def _any_whole(guesses: list[np.ndarray], whole: Callable[[np.ndarray, str], bool], deadline,
+               first_always: bool = True) -> bool:
+    """Whether the whole NLP solved from one of ``guesses``, in order, is feasible (none begun past
+    ``deadline`` but, with ``first_always``, the first)."""
+    for i, guess in enumerate(guesses):
+        if (i > 0 or not first_always) and deadline is not None and deadline.passed():
+            return False
+        if whole(guess, f"guess {i}"):
+            return True
+    return False
+
+
+def _largest_violation(nlp: KeyframeNlp, x_value: np.ndarray) -> float:
+    """The largest row violation at ``x_value`` (0 where every row holds)."""
+    violations = nlp.violations(x_value)
+    return violations[0][1] if violations else 0.0
 
 
 def _steps_violated_by_all(nlp: KeyframeNlp, points: list[np.ndarray]) -> list[int]:
