@@ -165,8 +165,8 @@ class ConflictStore:
         those solve, with its own clearance rows too. A part is judged only where its symbolic
         support agrees with the NLP's (the key that later skeletons match by labels). ``nlp``'s
         actions must be learned (``self.actions.learn``, done once per built NLP). ``points``, if
-        given, gets step -> the solution (in ``nlp``'s variables, ``whole_point``) of the last part
-        of that step solved here."""
+        given, gets step -> the solution (``keyframes.PartPoint`` in ``nlp``'s variables) of the
+        last part of that step solved here."""
         skeleton = nlp.skeleton
         for step in steps:
             if skeleton.actions[step].name in keyframes.MOVE_ACTIONS:
@@ -198,7 +198,7 @@ class ConflictStore:
             self.parts[key] = None if result.success else PartConflict(key[0], key[1], clearances, worst,
                                                                        skeleton.names)
             if result.success and points is not None:
-                points[step] = whole_point(nlp, part, result.x)
+                points[step] = keyframes.PartPoint(whole_point(nlp, part, result.x), support)
         return self.parts[key]
 
     def explain_failure(self, nlp: keyframes.KeyframeNlp, solution: keyframes.KeyframeSolution, **solve_args

@@ -225,7 +225,7 @@ def test_a_solved_part_seeds_the_whole_nlp_where_the_step_wise_seeds_fail(monkey
 
     def explain(steps):
         asked.append(steps)
-        return keyframes.Explanation(False, (point,))
+        return keyframes.Explanation(False, (keyframes.PartPoint(point, frozenset({0, 1})),))
     solution = keyframes.solve(nlp, starts=2, explain=explain)
     assert asked == [[1]] and solution.success and whole == []   # met by seeding the part's point
     assert not nlp.violations(solution.x)

@@ -38,8 +38,9 @@ from lgp.nlp.keyframes.nlp import (
     variable_step,
 )
 from lgp.nlp.keyframes.seeding import seed_by_steps
-from lgp.nlp.keyframes.solve import Explanation, solution_at, solve
+from lgp.nlp.keyframes.solve import Explanation, PartPoint, solution_at, solve
 
 __all__ = ["AUX_PREFIX", "CONSTRAINT_TOLERANCE", "FORCE_ANCHOR_WEIGHT", "MOVE_ACTIONS", "ArmFunctions", "Constraint",
-           "Explanation", "KeyframeNlp", "KeyframeSolution", "StepContext", "build", "evaluator", "seed_by_steps",
+           "Explanation", "KeyframeNlp", "KeyframeSolution", "PartPoint", "StepContext", "build", "evaluator",
+           "seed_by_steps",
            "solution_at", "solve", "variable_step"]

@@ -81,13 +81,15 @@ def _seed_solver(nlp: KeyframeNlp, blocks: dict, step: int, extra: tuple = ()):
 
 
 def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, seed: int = 0,
-                  deadline: Deadline | None = None, repair: bool = False) -> np.ndarray:
+                  deadline: Deadline | None = None, repair: bool = False,
+                  fixed: frozenset[int] = frozenset()) -> np.ndarray:
     """Improve ``guess`` step by step: solve each step's eager constraints for that step's own
     variables (an IK-like small NLP), the other variables entering as fixed parameters, then
     again with the lazy rows it comes close to (``_lazy_reseed``). With ``warm_start`` an arm's
     configuration starts from its previous keyframe's solution. With ``repair`` a re-seed that
-    fails from its guess tries ``RESEED_TRIES`` starts. Past ``deadline`` the remaining steps
-    keep their guess."""
+    fails from its guess tries ``RESEED_TRIES`` starts. The steps in ``fixed`` keep their values
+    in ``guess`` (e.g. a part's solution, ``lgp.step_support``). Past ``deadline`` the remaining
+    steps keep their guess."""
     guess = guess.copy()
     rng = np.random.default_rng(seed)
     lbx, ubx, home = nlp.bounds()
@@ -101,10 +103,13 @@ def seed_by_steps(nlp: KeyframeNlp, guess: np.ndarray, warm_start: bool = True, 
         for name, (a, b, _) in blocks.items():
             if name in keyframe_blocks and keyframe_blocks[name][0] == step:
                 arm = keyframe_blocks[name][1]
-                if warm_start and arm in previous and (step, arm) not in nlp.rests:   # a rest starts at home
+                if warm_start and step not in fixed and arm in previous and (step, arm) not in nlp.rests:
+                    # (a rest starts at home)
                     pa, pb = previous[arm]
                     guess[a:b] = guess[pa:pb]
                 previous[arm] = (a, b)
+        if step in fixed:
+            continue
         for step_, arm, _, var in nlp.approaches:   # approaches start at their contact configuration
             if step_ == step and var in blocks:
                 a, b, _ = blocks[var]

@@ -28,13 +28,22 @@ LAZY_ROUNDS = 3
 
 
 @dataclass(frozen=True)
+class PartPoint:
+    """A solution of a relaxation of the NLP (``lgp.step_support.part_nlp``) in the NLP's variables."""
+
+    x: np.ndarray
+    steps: frozenset[int]
+    """The steps whose rows it meets (their task rows at least): kept when it seeds the whole NLP."""
+
+
+@dataclass(frozen=True)
 class Explanation:
     """What ``solve``'s ``explain`` hook found for the steps every quick seed violates."""
 
     infeasible: bool
     """True if it showed the NLP cannot be met there (e.g. a failing relaxation, ``lgp.conflicts``)."""
-    points: tuple[np.ndarray, ...] = ()
-    """Points in the NLP's variable layout that meet those steps' relaxations: seeds for the whole NLP."""
+    points: tuple[PartPoint, ...] = ()
+    """Relaxations' solutions that meet those steps: seeds for the whole NLP."""
 
 
 def _lazy_rows(nlp: KeyframeNlp):
@@ -161,7 +170,7 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline |
     rows every quick seed violates (ascending). If its :class:`Explanation` is ``infeasible``, the
     solve ends unsuccessful at the first seed without any whole solve. Otherwise each of its
     ``points`` (a relaxation's solution: those steps met with the steps their rows read) is
-    seeded step by step with repairs, keeping its values where they meet their rows; the first
+    seeded step by step with repairs, keeping the values of the steps it meets; the first
     whole solves then start from the first quick seed and these part seeds, the one with the
     smallest largest violation first, before the repairs.
     A relaxation chooses the earlier steps for the failing one (the bottle's placement on the
@@ -193,7 +202,8 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline |
         for point in explanation.points:
             if deadline is not None and deadline.passed():
                 break
-            guess = seed_by_steps(nlp, point, warm_start=False, seed=seed, deadline=deadline, repair=True)
+            guess = seed_by_steps(nlp, point.x, warm_start=False, seed=seed, deadline=deadline, repair=True,
+                                  fixed=point.steps)
             if not nlp.violations(guess):
                 return _feasible_seed(nlp, guess, lazy_rows, lazy_f, lbx, ubx, deadline, refine,
                                       len(seeds) + len(part_seeds) + 1, t0)
