@@ -27,7 +27,6 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from lgp import spatial
 from lgp.sim.control import JointTrackingController
 from lgp.sim.finger_servo import Grasping, set_finger_servo
 from lgp.sim.replay_reference import SampledReference
@@ -37,10 +36,16 @@ from lgp.sim.scene_records import PlanScene
 
 
 def _angle_rad(R_a: np.ndarray, R_b: np.ndarray) -> float:
-    """Angle [rad] of the rotation between ``R_a`` and ``R_b`` (``spatial.rotation_angle_error``
-    is 2 (1 − cos θ))."""
-    cos = 1.0 - float(spatial.rotation_angle_error(R_a, R_b)) / 2.0
+    """Angle [rad] of the rotation between ``R_a`` and ``R_b``: trace(R_aᵀ R_b) = 1 + 2 cos θ, the
+    trace being the sum of the elementwise products."""
+    cos = (float(np.vdot(R_a, R_b)) - 1.0) / 2.0
     return math.acos(min(1.0, max(-1.0, cos)))
+
+
+def _relative(R_world_a: np.ndarray, p_world_a: np.ndarray, R_world_b: np.ndarray,
+              p_world_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(R_a_b, p_a_b [m]): frame b's pose in frame a from both poses in the world."""
+    return R_world_a.T @ R_world_b, R_world_a.T @ (p_world_b - p_world_a)
 
 
 
@@ -50,7 +55,7 @@ class _Watch:
 
     declared: set = field(default_factory=set)
     relied: dict = field(default_factory=dict)  # label -> (geom ids a, geom ids b)
-    grasps: list = field(default_factory=list)  # (arm, body id, T_tcp_body at grasp)
+    grasps: list = field(default_factory=list)  # (arm, body id, (R_tcp_body, p_tcp_body) at grasp)
     base: tuple | None = None  # (body id, T_world_body at start)
     loaded: bool = True
     base_force_geoms: tuple | None = None
@@ -147,8 +152,9 @@ class Runner:
             if targets is not None:
                 targets(k)
             for name, grasp in self.grasping.items():
-                grasp.update(model, self.scene.arms[name].grip_actuator_ids, self.config, data.time,
-                             self._opening_m(name))
+                if not grasp.pressing:   # a pressing grasp keeps its servo
+                    grasp.update(model, self.scene.arms[name].grip_actuator_ids, self.config, data.time,
+                                 self._opening_m(name))
             for name in self.scene.arms:
                 if name in self.impedance:
                     self.impedance[name].apply(data)
@@ -164,23 +170,24 @@ class Runner:
         self.stats.steps += n
 
     # ------------------------------------------------------------------ measurement
-    def _T_tcp(self, arm: str) -> np.ndarray:
-        return self.scene.arms[arm].T_world_tcp(self.data)
+    def _in_tcp(self, arm: str, body: int) -> tuple[np.ndarray, np.ndarray]:
+        """(R_tcp_body, p_tcp_body [m]): ``body``'s pose in ``arm``'s TCP frame now."""
+        d, site = self.data, self.scene.arms[arm].tcp_site_id
+        return _relative(d.site_xmat[site].reshape(3, 3), d.site_xpos[site], d.xmat[body].reshape(3, 3), d.xpos[body])
 
     def _sample(self) -> None:
         d, st, w = self.data, self.stats, self.watch
         if w.base is not None:
             body, T0 = w.base
-            T = self.scene.T_world_body(d, body)
-            st.base_slip_m = max(st.base_slip_m, float(np.linalg.norm(T[:3, 3] - T0[:3, 3])))
-            st.base_rotation_rad = max(st.base_rotation_rad, _angle_rad(T0[:3, :3], T[:3, :3]))
+            st.base_slip_m = max(st.base_slip_m, float(np.linalg.norm(d.xpos[body] - T0[:3, 3])))
+            st.base_rotation_rad = max(st.base_rotation_rad, _angle_rad(T0[:3, :3], d.xmat[body].reshape(3, 3)))
             if st.base_slip_m > self.config.limits.slip_m or st.base_rotation_rad > self.config.limits.slip_rad:
                 st.first_time_s.setdefault("base", d.time)
             st.watched_base = True
-        for arm, body, T_tcp_body0 in w.grasps:
-            T_tcp_body = spatial.compose(spatial.inverse(self._T_tcp(arm)), self.scene.T_world_body(d, body))
-            slip = float(np.linalg.norm(T_tcp_body[:3, 3] - T_tcp_body0[:3, 3]))
-            turn = _angle_rad(T_tcp_body0[:3, :3], T_tcp_body[:3, :3])
+        for arm, body, (R_tcp_body0, p_tcp_body0) in w.grasps:
+            R_tcp_body, p_tcp_body = self._in_tcp(arm, body)
+            slip = float(np.linalg.norm(p_tcp_body - p_tcp_body0))
+            turn = _angle_rad(R_tcp_body0, R_tcp_body)
             if slip > st.grasp_slip_m or turn > st.grasp_rotation_rad:
                 st.grasp_worst = f"{arm} on {self.model.body(body).name}"
             st.grasp_slip_m, st.grasp_rotation_rad = max(st.grasp_slip_m, slip), max(st.grasp_rotation_rad, turn)
@@ -284,8 +291,7 @@ class Runner:
 
     def _grasp_watch(self) -> None:
         for arm, body in self.held.items():
-            T = spatial.compose(spatial.inverse(self._T_tcp(arm)), self.scene.T_world_body(self.data, body))
-            self.watch.grasps.append((arm, body, T))
+            self.watch.grasps.append((arm, body, self._in_tcp(arm, body)))
             targets = self.body_geoms(body)
             for side in ("left", "right"):
                 self.watch.relied[f"{arm} {side} pad on {self.model.body(body).name}"] = (
