@@ -38,15 +38,6 @@ PINV_DAMPING = 1e-4
 """Damping of the Jacobian pseudo-inverse of the null-space projector [-]."""
 
 
-def rotation_vector(R: np.ndarray) -> np.ndarray:
-    """Rotation vector [rad] of a 3x3 rotation (axis · angle)."""
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(R, dtype=float).reshape(9))
-    out = np.zeros(3)
-    mujoco.mju_quat2Vel(out, quat, 1.0)
-    return out
-
-
 @dataclass(eq=False)
 class CartesianImpedanceController:
     """Impedance of one arm's TCP about a target pose; records saturation like
@@ -70,16 +61,24 @@ class CartesianImpedanceController:
         self._jac = np.zeros((6, self.model.nv))
         self._damping = PINV_DAMPING * np.eye(6)
         self._dofs, self._qpos = as_slice(self.arm.dof_adr), as_slice(self.arm.qpos_adr)
+        self._error = np.zeros(6)
+        self._quat = np.zeros(4)
+        self._gram = np.zeros((6, 6))
+        self._solved = np.zeros(6)
 
     def set_target(self, T_world_target: np.ndarray) -> None:
         self.T_world_target = np.asarray(T_world_target, dtype=float).copy()
 
     def pose_error(self, data: mujoco.MjData) -> np.ndarray:
-        """``[p_target − p, log(R_target Rᵀ)]`` in world axes [m, rad]."""
+        """``[p_target − p, log(R_target Rᵀ)]`` in world axes [m, rad] (a buffer the next call
+        overwrites)."""
         site = self.arm.tcp_site_id
         R = data.site_xmat[site].reshape(3, 3)
-        return np.concatenate([self.T_world_target[:3, 3] - data.site_xpos[site],
-                               rotation_vector(self.T_world_target[:3, :3] @ R.T)])
+        error = self._error
+        np.subtract(self.T_world_target[:3, 3], data.site_xpos[site], out=error[:3])
+        mujoco.mju_mat2Quat(self._quat, (self.T_world_target[:3, :3] @ R.T).reshape(9))
+        mujoco.mju_quat2Vel(error[3:], self._quat, 1.0)
+        return error
 
     def torque(self, data: mujoco.MjData) -> np.ndarray:
         """Commanded torque [N·m], clamped; call between ``mj_step1`` and ``mj_step2``."""
@@ -89,14 +88,20 @@ class CartesianImpedanceController:
         qd = data.qvel[dofs]
         wrench = self._kp * self.pose_error(data) - self._kd * (J @ qd)
         tau = data.qfrc_bias[dofs] + J.T @ wrench
-        if self.q_rest is not None:   # N v = v − Jᵀ (J Jᵀ + λ I)⁻¹ J v
+        if self.q_rest is not None:   # N v = v − Jᵀ (J Jᵀ + λ I)⁻¹ J v, by MuJoCo's Cholesky
             v = NULL_KP_NM_RAD * (self.q_rest - data.qpos[self._qpos]) - NULL_KD_NMS_RAD * qd
-            tau += v - J.T @ np.linalg.solve(J @ J.T + self._damping, J @ v)
+            gram = self._gram
+            np.matmul(J, J.T, out=gram)
+            gram += self._damping
+            mujoco.mju_cholFactor(gram, 0.0)
+            mujoco.mju_cholSolve(self._solved, gram, J @ v)
+            tau += v - J.T @ self._solved
         limit = self.arm.effort_limits_nm
+        magnitude = np.abs(tau)
         self._steps += 1
-        self._saturated_steps += np.abs(tau) >= limit
-        np.maximum(self._peak_ratio, np.abs(tau) / limit, out=self._peak_ratio)
-        return np.clip(tau, -limit, limit)
+        self._saturated_steps += magnitude >= limit
+        np.maximum(self._peak_ratio, magnitude / limit, out=self._peak_ratio)
+        return np.minimum(np.maximum(tau, -limit), limit)
 
     def apply(self, data: mujoco.MjData) -> None:
         data.ctrl[self.arm.actuator_ids] = self.torque(data)

@@ -99,7 +99,7 @@ class Runner:
         self._owner_names = {name: code for code, name in enumerate(names)}
         self._declared: dict = {}
         self.geom_id = {self.model.geom(g).name: g for g in range(self.model.ngeom)}
-        self._masks: dict = {}
+        self._pair_masks: dict = {}
         self.stats = _StepStats()
         self.watch = _Watch()
         self.cap_unlocked = False
@@ -238,24 +238,26 @@ class Runner:
             self._declared[key] = allowed
         return self._declared[key]
 
-    def _mask(self, geom_ids) -> np.ndarray:
-        """A boolean mask over the model's geoms, True at ``geom_ids`` (cached per set object: the
-        watches keep theirs for a step; the cache holds the set, so its id is not reused)."""
-        cached = self._masks.get(id(geom_ids))
-        if cached is None or cached[0] is not geom_ids:
-            mask = np.zeros(self.model.ngeom, dtype=bool)
-            mask[list(geom_ids)] = True
-            cached = self._masks[id(geom_ids)] = (geom_ids, mask)
-        return cached[1]
+    def _pairs(self, ga, gb) -> np.ndarray:
+        """Geom x geom: True where one geom is in ``ga`` and the other in ``gb`` (either order),
+        cached per pair of set objects: the watches keep theirs for a step; the cache holds the
+        sets, so their ids are not reused."""
+        key = (id(ga), id(gb))
+        cached = self._pair_masks.get(key)
+        if cached is None or cached[0] is not ga or cached[1] is not gb:
+            a = np.zeros(self.model.ngeom, dtype=bool)
+            b = np.zeros(self.model.ngeom, dtype=bool)
+            a[list(ga)] = True
+            b[list(gb)] = True
+            cached = self._pair_masks[key] = (ga, gb, np.outer(a, b) | np.outer(b, a))
+        return cached[2]
 
     def _between(self, geoms: np.ndarray, normal: np.ndarray, ga, gb) -> float:
         """Total normal force [N] of the contacts (``geoms`` pairs, ``normal`` forces) between a geom
         of ``ga`` and one of ``gb``, either order."""
         if not len(geoms):
             return 0.0
-        a, b = self._mask(ga), self._mask(gb)
-        hit = (a[geoms[:, 0]] & b[geoms[:, 1]]) | (b[geoms[:, 0]] & a[geoms[:, 1]])
-        return float(normal[hit].sum())
+        return float(normal[self._pairs(ga, gb)[geoms[:, 0], geoms[:, 1]]].sum())
 
     def begin_step(self) -> None:
         self.stats = _StepStats()
