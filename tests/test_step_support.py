@@ -234,6 +234,22 @@ def test_a_solved_part_seeds_the_whole_nlp_where_the_step_wise_seeds_fail(monkey
     assert len(whole) >= 1
 
 
+def test_a_fixed_step_keeps_the_parts_values_where_seeding_would_move_them():
+    """Step 0 asks a <= 1, step 1 asks b = a. From a = 2 (a part's choice), seeding with step 0
+    fixed keeps a = 2 and meets step 1 at b = 2; unfixed, step 0 moves a to 1."""
+    nlp = keyframes.KeyframeNlp(None, None, {})
+    a = nlp.variable("a_s0", 1, -5.0, 5.0, 0.0)
+    b = nlp.variable("b_s1", 1, -5.0, 5.0, 0.0)
+    nlp.add(0, "place", "a at most 1", a, -ca.inf, 1.0)
+    nlp.add(1, "twist", "b where a is", b - a, 0.0, 0.0)
+    point = np.array([2.0, 0.0])
+    kept = keyframes.seed_by_steps(nlp, point, warm_start=False, fixed=frozenset({0}))
+    np.testing.assert_allclose(kept, [2.0, 2.0], atol=1e-6)
+    # the planted fault: nothing fixed, and the seeding re-chooses step 0
+    moved = keyframes.seed_by_steps(nlp, point, warm_start=False)
+    assert moved[0] <= 1.0 + 1e-6
+
+
 def test_the_search_takes_the_lowest_rank_of_each_length_first_and_never_crosses_lengths():
     skeletons = [_skeleton(*(["move(arm0)"] * n)) for n in (1, 1, 1, 2, 2)]
     rank = {id(s): k for s, k in zip(skeletons, (2, 0, 1, 0, 3), strict=True)}
