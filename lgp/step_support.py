@@ -245,14 +245,9 @@ def part_nlp(nlp: KeyframeNlp, steps: frozenset[int], clearances_of: int | None 
 def whole_point(nlp: KeyframeNlp, part: KeyframeNlp, x_part: np.ndarray) -> np.ndarray:
     """A point of ``nlp``'s variables: ``x_part`` (a point of ``part``, a ``part_nlp`` of it) on the
     part's variables, ``nlp``'s initial values on the others."""
-    _, _, point = nlp.bounds()
-    point = point.copy()
-    start, offset = {}, 0
-    for v in nlp.variables:
-        start[v.name] = offset
-        offset += len(v.initial)
-    offset = 0
-    for v in part.variables:
-        point[start[v.name]:start[v.name] + len(v.initial)] = x_part[offset:offset + len(v.initial)]
-        offset += len(v.initial)
+    point = nlp.bounds()[2].copy()
+    whole = nlp.columns()
+    for name, (a, b) in part.columns().items():
+        start, stop = whole[name]
+        point[start:stop] = x_part[a:b]
     return point

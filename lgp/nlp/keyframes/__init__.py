@@ -42,5 +42,4 @@ from lgp.nlp.keyframes.solve import Explanation, PartPoint, solution_at, solve
 
 __all__ = ["AUX_PREFIX", "CONSTRAINT_TOLERANCE", "FORCE_ANCHOR_WEIGHT", "MOVE_ACTIONS", "ArmFunctions", "Constraint",
            "Explanation", "KeyframeNlp", "KeyframeSolution", "PartPoint", "StepContext", "build", "evaluator",
-           "seed_by_steps",
-           "solution_at", "solve", "variable_step"]
+           "seed_by_steps", "solution_at", "solve", "variable_step"]

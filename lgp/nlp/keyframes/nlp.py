@@ -249,6 +249,14 @@ class KeyframeNlp:
         cat = lambda i: np.concatenate([v[i] for v in self.variables])  # noqa: E731
         return cat(2), cat(3), cat(4)
 
+    def columns(self) -> dict[str, tuple[int, int]]:
+        """Variable name -> its (start, stop) columns in x."""
+        out, start = {}, 0
+        for v in self.variables:
+            out[v.name] = (start, start + len(v.initial))
+            start += len(v.initial)
+        return out
+
     def g(self) -> ca.SX:
         return ca.vertcat(*[c.expr for c in self.constraints])
 

@@ -19,11 +19,8 @@ log = logging.getLogger(__name__)
 
 def _blocks(nlp: KeyframeNlp):
     """(name -> (start, stop, symbol)) of every variable block in x."""
-    offsets, i = {}, 0
-    for name, sym, *_ in nlp.variables:
-        offsets[name] = (i, i + sym.numel(), sym)
-        i += sym.numel()
-    return offsets
+    columns = nlp.columns()
+    return {v.name: (*columns[v.name], v.x) for v in nlp.variables}
 
 
 def stacked_rows(constraints):

@@ -184,16 +184,19 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline |
     for _ in range(1, first_start):   # the draws of the starts skipped: the later ones differ from them
         rng.normal(0.0, 0.6, x0.shape)
     tried: list[tuple[int, np.ndarray]] = []   # (attempt, initial guess) of every start seeded
+    first: list[tuple[float, np.ndarray]] = []   # (largest violation, guess) of the first whole solves
     for attempt, start in _starts(x0, lbx, ubx, rng, first_start, starts):
         if attempt > first_start and deadline is not None and deadline.passed():
             break   # the planner's time budget is spent: keep what the earlier starts found
         guess = seed_by_steps(nlp, start, warm_start=attempt == 0, seed=seed + attempt, deadline=deadline) \
             if seed_steps else start
-        if not nlp.violations(guess):  # the step-wise solution already satisfies everything
+        violations = nlp.violations(guess)
+        if not violations:  # the step-wise solution already satisfies everything
             return _feasible_seed(nlp, guess, lazy_rows, lazy_f, lbx, ubx, deadline, refine, len(seeds) + 1, t0)
+        if not seeds:
+            first.append((violations[0][1], guess))
         seeds.append(guess)
         tried.append((attempt, start))
-    part_seeds: list[np.ndarray] = []
     if explain is not None and seeds:
         explanation = explain(_steps_violated_by_all(nlp, seeds))
         if explanation.infeasible:
@@ -204,10 +207,11 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline |
                 break
             guess = seed_by_steps(nlp, point.x, warm_start=False, seed=seed, deadline=deadline, repair=True,
                                   fixed=point.steps)
-            if not nlp.violations(guess):
+            violations = nlp.violations(guess)
+            if not violations:
                 return _feasible_seed(nlp, guess, lazy_rows, lazy_f, lbx, ubx, deadline, refine,
-                                      len(seeds) + len(part_seeds) + 1, t0)
-            part_seeds.append(guess)
+                                      len(seeds) + len(first), t0)   # the quick seeds and the part seeds so far
+            first.append((violations[0][1], guess))
     best = None
 
     def whole(guess, start: str) -> bool:
@@ -225,8 +229,8 @@ def solve(nlp: KeyframeNlp, starts: int = 3, seed: int = 0, deadline: Deadline |
         return not violations
     # whole solves: from the first quick seed and the part seeds, the least violated first; then,
     # after repairing every start, from the other starts
-    first = sorted([seeds[0], *part_seeds], key=lambda guess: _largest_violation(nlp, guess))
-    if not _any_whole(first, whole, deadline):
+    first.sort(key=lambda entry: entry[0])
+    if not _any_whole([guess for _, guess in first], whole, deadline):
         for i, (attempt, start) in enumerate(tried if seed_steps else ()):
             if deadline is not None and deadline.passed():
                 break
@@ -255,12 +259,6 @@ def _any_whole(guesses: list[np.ndarray], whole: Callable[[np.ndarray, str], boo
         if whole(guess, f"guess {i}"):
             return True
     return False
-
-
-def _largest_violation(nlp: KeyframeNlp, x_value: np.ndarray) -> float:
-    """The largest row violation at ``x_value`` (0 where every row holds)."""
-    violations = nlp.violations(x_value)
-    return violations[0][1] if violations else 0.0
 
 
 def _steps_violated_by_all(nlp: KeyframeNlp, points: list[np.ndarray]) -> list[int]:
