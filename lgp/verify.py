@@ -201,6 +201,7 @@ def verify(problem, nlp, solution, step_inputs: dict, paths=(), clearance_m: flo
     motion = check_plan(problem, nlp, solution, paths, clearance_m, max_step_m)
     checks["dense mesh samples"] = motion.samples
     checks["dense mesh samples measured"] = motion.measured
+    checks["dense mesh pair distances"] = motion.pairs_measured
     checks["grasp pads"] = len(motion.grasp_gaps_m)
     failures += list(motion.failures)
     smallest = motion.min_clearance_m

@@ -21,7 +21,11 @@ pair, minus the allowed depth for a declared one; a culled pair's bounding-spher
 for its distance), and the samples to which no point has moved more than the smallest slack
 (``lgp.nlp.paths.travel_bound_m``) are certified without measuring: nothing there can be near,
 penetrating or loose. Every sample is covered (``MotionCheck.samples``); ``measured`` counts
-those measured.
+those measured. At a measured sample a pair is measured again only if its own last
+measurement no longer certifies it, or its remaining slack there is below the smallest slack
+of the pairs measured (:class:`_PairWalk`): the walk then visits the samples measuring every
+pair would visit and reports the same, with fewer signed distances (``pairs_measured``).
+``min_clearance_m`` is the smallest undeclared distance measured.
 """
 
 from __future__ import annotations
@@ -65,6 +69,8 @@ class MotionCheck:
     min_clearance_m: float
     measured: int = 0
     """Samples whose pairs were measured (the others were certified by advancement)."""
+    pairs_measured: int = 0
+    """Signed pair distances the walk computed (grasp pad gaps aside)."""
 
 
 class _Body:
@@ -148,6 +154,39 @@ class _ArmPlacer:
         return Ts, self.data.oMf[self.tcp].homogeneous
 
 
+class _PairWalk:
+    """Per-pair conservative advancement along one piece of a move: a pair of a moving body
+    measured at travel t with slack s (``_measure``: its distance beyond what would be reported,
+    scaled by its share of the travel) cannot be reported at any sample whose travel is below
+    t + s: at such a sample its slack is what remains of s, and it is measured only if that
+    remainder is below the smallest slack of the sample's other pairs (``_measure``). A pair that
+    moves as one (a hand and the load it holds: constant distance along the piece) and showed
+    nothing to report is not measured again. ``travel_m`` is the current sample's travel bound
+    (``lgp.nlp.paths.travel_bound_m``)."""
+
+    def __init__(self):
+        self.travel_m = 0.0
+        self._until: dict[tuple[int, int], float] = {}
+        self._constant: set[tuple[int, int]] = set()
+
+    def remaining_m(self, i: int, j: int, rigid: bool) -> float | None:
+        """The slack left [m] of a certified pair at the current travel (inf: constant and clear);
+        None if it must be measured."""
+        if rigid:
+            return np.inf if (i, j) in self._constant else None
+        until = self._until.get((i, j))
+        return until - self.travel_m if until is not None and self.travel_m < until else None
+
+    def record(self, i: int, j: int, slack_m: float) -> None:
+        if slack_m > 0.0:
+            self._until[(i, j)] = self.travel_m + slack_m
+        else:
+            self._until.pop((i, j), None)
+
+    def record_constant(self, i: int, j: int) -> None:
+        self._constant.add((i, j))
+
+
 def _declared(a: _Body, b: _Body, touch, held_by) -> bool:
     """True if the pair (a, b) may touch: a hand on a touched or held body, a held object on a
     touched body, or anything the declarations name."""
@@ -160,11 +199,14 @@ def _declared(a: _Body, b: _Body, touch, held_by) -> bool:
 
 
 def _measure(bodies, where, touch, held_by, clearance_m, request, out, support: str,
-             moving: frozenset = frozenset(), only_moving: bool = False) -> tuple[float, float]:
+             moving: frozenset = frozenset(), only_moving: bool = False, walk: _PairWalk | None = None
+             ) -> tuple[float, float]:
     """Measure every unculled pair of ``bodies`` [(body, T_world)], or with ``only_moving`` only
     the pairs with a body of a ``moving`` owner; returns (the smallest undeclared distance [m],
     the smallest slack of a pair with a moving body [m]: its distance beyond the clearance, or
-    for a declared pair beyond the allowed depth; inf without moving bodies)."""
+    for a declared pair beyond the allowed depth; inf without moving bodies). With ``walk`` (a
+    piece's pair records, ``bodies`` in the same order at every sample) a pair its earlier
+    measurement certifies here is not measured again (:class:`_PairWalk`)."""
     Ts = np.stack([T for _, T in bodies])
     centers = np.einsum("nij,nj->ni", Ts[:, :3, :3], np.stack([b.center for b, _ in bodies])) + Ts[:, :3, 3]
     radii = np.array([b.radius for b, _ in bodies])
@@ -195,29 +237,50 @@ def _measure(bodies, where, touch, held_by, clearance_m, request, out, support: 
     counted = moving_pairs & ~rigid
     culled = counted & ~candidates
     slack = float(np.min((gap[culled] - clearance_m) * share[culled])) if culled.any() else np.inf
-    for i, j in zip(*np.nonzero(candidates), strict=True):
+    deferred = []   # (remaining slack [m], i, j) of the pairs the walk certifies here
+
+    def measure(i: int, j: int) -> None:
+        nonlocal smallest, slack
+        out["pairs"] += 1
         (a, _), (b, _) = bodies[i], bodies[j]
-        if (a.group, b.name) == ("base", support) or (b.group, a.name) == ("base", support):
-            continue   # an arm's base stands on the support
         resting = all(x.group in ("static", "object") and x.owner not in held_by for x in (a, b))
-        result = coal.DistanceResult()
-        d = float(coal.distance(a.shape, placement(i), b.shape, placement(j), request, result))
+        d = float(coal.distance(a.shape, placement(i), b.shape, placement(j), request, coal.DistanceResult()))
         declared = _declared(a, b, touch, held_by)
         if counted[i, j]:
             beyond = (d + TOLERANCES.declared_penetration_m if declared
                       else d + TOLERANCES.penetration_m if resting else d - clearance_m)
             slack = min(slack, beyond * share[i, j])
+            if walk is not None:
+                walk.record(i, j, beyond * share[i, j])
+        elif walk is not None and rigid[i, j] and declared and d >= -TOLERANCES.declared_penetration_m:
+            walk.record_constant(i, j)
         if declared:
             if d < -TOLERANCES.declared_penetration_m:
                 out["penetrations"].append(PairReport(where, a.name, b.name, d))
-            continue
+            return
         if d < -TOLERANCES.penetration_m:
             out["penetrations"].append(PairReport(where, a.name, b.name, d))
         if resting:   # objects at rest touch their supports; only a penetration counts
-            continue
+            return
         smallest = min(smallest, d)
         if -TOLERANCES.penetration_m <= d < clearance_m:
             out["near"].append(PairReport(where, a.name, b.name, d))
+
+    for i, j in zip(*np.nonzero(candidates), strict=True):
+        a, b = bodies[i][0], bodies[j][0]
+        if (a.group, b.name) == ("base", support) or (b.group, a.name) == ("base", support):
+            continue   # an arm's base stands on the support
+        remaining = walk.remaining_m(i, j, bool(rigid[i, j])) if walk is not None and only_moving else None
+        if remaining is None:
+            measure(i, j)
+        else:
+            deferred.append((remaining, i, j))
+    # a certified pair whose remaining slack is at least the smallest slack so far cannot lower
+    # it, nor be reported: it is skipped; the others are measured (the walk's next sample is
+    # then the one measuring every pair would choose)
+    for remaining, i, j in sorted(deferred):
+        if remaining < slack:
+            measure(i, j)
     return smallest, slack
 
 
@@ -230,10 +293,10 @@ def check_plan(problem, nlp, solution, paths, clearance_m: float = 0.005, max_st
     static = _static_bodies(problem)
     request = coal.DistanceRequest()
     request.enable_signed_distance = True
-    out = {"penetrations": [], "near": []}
+    out = {"penetrations": [], "near": [], "pairs": 0}
     smallest, samples, measured, gaps, failures = np.inf, 0, 0, [], []
 
-    def scene(world, where, moving=None, q_moving=None, only_moving=False):
+    def scene(world, where, moving=None, q_moving=None, only_moving=False, walk=None):
         """Place every body of ``world`` (``moving`` at ``q_moving``) and measure its pairs;
         ``only_moving``: the pairs of ``moving`` and what it holds. Returns (the bodies placed,
         the slack of the moving bodies' pairs [m])."""
@@ -258,7 +321,7 @@ def check_plan(problem, nlp, solution, paths, clearance_m: float = 0.005, max_st
         measured += 1
         owners = frozenset({moving} | {obj for obj, arm in held_by.items() if arm == moving}) if moving else frozenset()
         closest, slack = _measure(bodies, where, world.touch, held_by, clearance_m, request, out, problem.support,
-                                  owners, only_moving)
+                                  owners, only_moving, walk)
         smallest = min(smallest, closest)
         return bodies, slack
 
@@ -283,14 +346,17 @@ def check_plan(problem, nlp, solution, paths, clearance_m: float = 0.005, max_st
             dense = dense_samples(piece, reach, max_step_m)
             travel, k = travel_bound_m(dense, reach), 0
             samples += len(dense)
+            walk = _PairWalk() if advance else None
             while k < len(dense):
+                if walk is not None:
+                    walk.travel_m = float(travel[k])
                 _, slack = scene(world, f"step {seg.step} {seg.arm} {kind} sample {k}", seg.arm, dense[k],
-                                 only_moving=k > 0)
+                                 only_moving=k > 0, walk=walk)
                 k = next_sample(travel, k, slack) if advance else k + 1
     for p in out["penetrations"]:
         failures.append(f"{p.where}: {p.body_a} penetrates {p.body_b} by {-p.distance_m * 1000:.1f} mm")
     return MotionCheck(tuple(failures), tuple(out["penetrations"]), tuple(out["near"]), tuple(gaps), samples,
-                       float(smallest), measured)
+                       float(smallest), measured, out["pairs"])
 
 
 def _grasp_gaps(bodies, arm, obj, where, request, failures, finger_links) -> list[tuple[str, float]]:

@@ -117,6 +117,42 @@ def test_the_advancing_walk_reports_what_every_sample_reports(plan, tool_plan):
     assert counts[0][0] < counts[0][1] / 2 and counts[3][0] < counts[3][1] / 2, counts   # the clean plans
 
 
+def _sunk_load(tool_plan, depth_m: float):
+    """The tool plan with the carried tool moved ``depth_m`` [m] into the hand on its carrying move."""
+    problem, nlp, solution, paths = tool_plan
+    k = next(i for i, seg in enumerate(paths) if nlp.skeleton.actions[seg.step].name == "move_holding")
+    segment = paths[k]
+    obj, (arm, T_tcp_obj) = next((o, held) for o, held in segment.world.held.items() if held[0] == segment.arm)
+    sunk = np.array(T_tcp_obj, dtype=float)
+    sunk[2, 3] -= depth_m   # the TCP's z points out of the hand
+    world = dataclasses.replace(segment.world, held={**segment.world.held, obj: (arm, sunk)})
+    return problem, nlp, solution, paths[:k] + (dataclasses.replace(segment, world=world),) + paths[k + 1:]
+
+
+def test_the_per_pair_walk_visits_the_same_samples_with_fewer_distances(plan, tool_plan, monkeypatch):
+    # reference: the same walk with the pair records off (every candidate pair measured at every
+    # sample it visits). On the clean mat and tool plans, and with the carried tool sunk 2 cm
+    # into its hand (a pair that moves as one and penetrates), the per-pair walk must visit the
+    # same samples, report the same failures, penetrations and near pairs, and compute fewer
+    # signed distances. Planted faults caught: a certified pair never measured again (the walk
+    # then visits fewer samples), and a penetrating hand-load pair skipped as constant.
+    from lgp import verify_motion
+
+    report = lambda c: (set(c.failures), {(p.where, p.body_a, p.body_b, p.distance_m) for p in c.penetrations},  # noqa: E731
+                        {(p.where, p.body_a, p.body_b, p.distance_m) for p in c.near}, c.grasp_gaps_m)
+    fewer = []
+    for case in (plan, tool_plan, _sunk_load(tool_plan, 0.02)):
+        fast = check_plan(*case)
+        with monkeypatch.context() as m:
+            m.setattr(verify_motion._PairWalk, "remaining_m", lambda self, i, j, rigid: None)
+            every = check_plan(*case)
+        assert (fast.samples, fast.measured) == (every.samples, every.measured)
+        assert report(fast) == report(every)
+        fewer.append(fast.pairs_measured / every.pairs_measured)
+    assert check_plan(*_sunk_load(tool_plan, 0.02)).penetrations   # the planted load is caught
+    assert all(ratio < 0.9 for ratio in fewer), fewer
+
+
 def test_an_open_hand_at_a_grasp_is_caught(plan):
     problem, nlp, solution, paths = plan
     (step, arm), world = next((k, w) for k, w in nlp.contact_worlds.items() if k[0] == nlp.grasps[0][0])
