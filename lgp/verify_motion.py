@@ -30,6 +30,7 @@ pair would visit and reports the same, with fewer signed distances (``pairs_meas
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import coal
@@ -138,6 +139,20 @@ class _ArmPlacer:
                                                                                         strict=True)])
         self.is_base = np.array([obj.parentJoint == 0 for obj in arm.geometry.geometryObjects])
         """Geometry fixed to the world (the arm's base): it stands on the support."""
+        self.bodies = [_Body(f"{arm.name}:{link}", arm.name,
+                             "hand" if self.is_hand[k] else "base" if self.is_base[k] else "arm",
+                             shape, None, self.bounds[k][1], self.bounds[k][0])
+                       for k, (link, shape) in enumerate(zip(self.links, shapes, strict=True))]
+        """One collision body per geometry object, in their order."""
+        self._last: tuple = (None, None)   # (key, placement) of the last call
+
+    def place_cached(self, q, opening_m: float):
+        """``place``, reusing the last answer when (q, opening) repeat (an arm standing still)."""
+        q = np.asarray(q, dtype=float).ravel()
+        key = (q.tobytes(), float(opening_m))
+        if self._last[0] != key:
+            self._last = (key, self.place(q, opening_m))
+        return self._last[1]
 
     def place(self, q, opening_m: float):
         """(world transforms of the geometry objects, T_world_tcp)."""
@@ -166,25 +181,25 @@ class _PairWalk:
 
     def __init__(self):
         self.travel_m = 0.0
-        self._until: dict[tuple[int, int], float] = {}
-        self._constant: set[tuple[int, int]] = set()
+        self._until = np.zeros((0, 0))   # per pair (body indices), the travel up to which it is certified
+        self._constant = np.zeros((0, 0), dtype=bool)
 
-    def remaining_m(self, i: int, j: int, rigid: bool) -> float | None:
-        """The slack left [m] of a certified pair at the current travel (inf: constant and clear);
-        None if it must be measured."""
-        if rigid:
-            return np.inf if (i, j) in self._constant else None
-        until = self._until.get((i, j))
-        return until - self.travel_m if until is not None and self.travel_m < until else None
+    def prepare(self, n: int) -> None:
+        """Size the records for a piece's ``n`` bodies (once, at its first sample)."""
+        if self._until.shape != (n, n):
+            self._until, self._constant = np.full((n, n), -np.inf), np.zeros((n, n), dtype=bool)
+
+    def remaining_m(self, rigid: np.ndarray) -> np.ndarray:
+        """Per pair, the slack left [m] at the current travel: inf for a clear pair that moves as
+        one (``rigid``), NaN where the pair must be measured."""
+        left = self._until - self.travel_m
+        return np.where(rigid, np.where(self._constant, np.inf, np.nan), np.where(left > 0.0, left, np.nan))
 
     def record(self, i: int, j: int, slack_m: float) -> None:
-        if slack_m > 0.0:
-            self._until[(i, j)] = self.travel_m + slack_m
-        else:
-            self._until.pop((i, j), None)
+        self._until[i, j] = self.travel_m + slack_m if slack_m > 0.0 else -np.inf
 
     def record_constant(self, i: int, j: int) -> None:
-        self._constant.add((i, j))
+        self._constant[i, j] = True
 
 
 def _declared(a: _Body, b: _Body, touch, held_by) -> bool:
@@ -237,8 +252,6 @@ def _measure(bodies, where, touch, held_by, clearance_m, request, out, support: 
     counted = moving_pairs & ~rigid
     culled = counted & ~candidates
     slack = float(np.min((gap[culled] - clearance_m) * share[culled])) if culled.any() else np.inf
-    deferred = []   # (remaining slack [m], i, j) of the pairs the walk certifies here
-
     def measure(i: int, j: int) -> None:
         nonlocal smallest, slack
         out["pairs"] += 1
@@ -266,21 +279,25 @@ def _measure(bodies, where, touch, held_by, clearance_m, request, out, support: 
         if -TOLERANCES.penetration_m <= d < clearance_m:
             out["near"].append(PairReport(where, a.name, b.name, d))
 
-    for i, j in zip(*np.nonzero(candidates), strict=True):
-        a, b = bodies[i][0], bodies[j][0]
-        if (a.group, b.name) == ("base", support) or (b.group, a.name) == ("base", support):
-            continue   # an arm's base stands on the support
-        remaining = walk.remaining_m(i, j, bool(rigid[i, j])) if walk is not None and only_moving else None
-        if remaining is None:
-            measure(i, j)
-        else:
-            deferred.append((remaining, i, j))
+    base = np.array([b.group == "base" for b, _ in bodies])
+    ground = np.array([b.name == support for b, _ in bodies])
+    todo = candidates & ~((base[:, None] & ground[None]) | (ground[:, None] & base[None]))   # bases stand on it
+    certified = np.zeros_like(todo)
+    if walk is not None:
+        walk.prepare(len(bodies))
+        if only_moving:
+            left = walk.remaining_m(rigid)
+            certified = todo & ~np.isnan(left)
+    for i, j in zip(*np.nonzero(todo & ~certified), strict=True):
+        measure(i, j)
     # a certified pair whose remaining slack is at least the smallest slack so far cannot lower
     # it, nor be reported: it is skipped; the others are measured (the walk's next sample is
     # then the one measuring every pair would choose)
-    for remaining, i, j in sorted(deferred):
-        if remaining < slack:
-            measure(i, j)
+    ci, cj = np.nonzero(certified)
+    for k in np.argsort(left[ci, cj], kind="stable") if len(ci) else ():
+        if left[ci[k], cj[k]] >= slack:
+            break
+        measure(ci[k], cj[k])
     return smallest, slack
 
 
@@ -303,12 +320,11 @@ def check_plan(problem, nlp, solution, paths, clearance_m: float = 0.005, max_st
         nonlocal smallest, measured
         bodies, tcp = [], {}
         for name, placer in placers.items():
-            q = q_moving if name == moving else np.asarray(world.q[name], dtype=float).ravel()
-            Ts, tcp[name] = placer.place(q, float(world.opening_m[name]))
-            for k, (link, shape) in enumerate(zip(placer.links, placer.shapes, strict=True)):
-                group = "hand" if placer.is_hand[k] else "base" if placer.is_base[k] else "arm"
-                c, r = placer.bounds[k]
-                bodies.append((_Body(f"{name}:{link}", name, group, shape, None, r, c), Ts[k]))
+            if name == moving:
+                Ts, tcp[name] = placer.place(q_moving, float(world.opening_m[name]))
+            else:
+                Ts, tcp[name] = placer.place_cached(world.q[name], float(world.opening_m[name]))
+            bodies += zip(placer.bodies, Ts, strict=True)
         held_by = {}
         for obj, parts in objects.items():
             if obj in world.held:
@@ -342,7 +358,7 @@ def check_plan(problem, nlp, solution, paths, clearance_m: float = 0.005, max_st
         for piece, touch, kind, opening in pieces:
             if len(piece) < 2:
                 continue
-            world = seg.world.at(seg.arm, opening_m=opening, add_touch=touch)
+            world = _as_arrays(seg.world.at(seg.arm, opening_m=opening, add_touch=touch))
             dense = dense_samples(piece, reach, max_step_m)
             travel, k = travel_bound_m(dense, reach), 0
             samples += len(dense)
@@ -357,6 +373,13 @@ def check_plan(problem, nlp, solution, paths, clearance_m: float = 0.005, max_st
         failures.append(f"{p.where}: {p.body_a} penetrates {p.body_b} by {-p.distance_m * 1000:.1f} mm")
     return MotionCheck(tuple(failures), tuple(out["penetrations"]), tuple(out["near"]), tuple(gaps), samples,
                        float(smallest), measured, out["pairs"])
+
+
+def _as_arrays(world):
+    """``world`` with its configurations and poses as numpy arrays (read at every sample)."""
+    held = {obj: (arm, np.asarray(T, dtype=float)) for obj, (arm, T) in world.held.items()}
+    return dataclasses.replace(world, q={k: np.asarray(v, dtype=float).ravel() for k, v in world.q.items()},
+                               poses={k: np.asarray(v, dtype=float) for k, v in world.poses.items()}, held=held)
 
 
 def _grasp_gaps(bodies, arm, obj, where, request, failures, finger_links) -> list[tuple[str, float]]:

@@ -91,7 +91,7 @@ def test_a_scenes_slack_never_exceeds_a_pairs_distance_beyond_its_threshold():
             _box("table", "table", "static", (1.0, 1.0, 0.05), np.array([0.0, 0.0, 0.1]) + off[4] * [0, 0, 1]),
         ]
         held_by = {"tool": "arm0"}
-        out = {"penetrations": [], "near": []}
+        out = {"penetrations": [], "near": [], "pairs": 0}
         _, slack = _measure(bodies, "test", frozenset(), held_by, clearance, coal.DistanceRequest(), out, "none",
                             frozenset({"arm0", "tool"}), False)
         # counted pairs: a moving body with any other owner, except the hand with its own load

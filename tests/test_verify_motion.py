@@ -144,7 +144,7 @@ def test_the_per_pair_walk_visits_the_same_samples_with_fewer_distances(plan, to
     for case in (plan, tool_plan, _sunk_load(tool_plan, 0.02)):
         fast = check_plan(*case)
         with monkeypatch.context() as m:
-            m.setattr(verify_motion._PairWalk, "remaining_m", lambda self, i, j, rigid: None)
+            m.setattr(verify_motion._PairWalk, "remaining_m", lambda self, rigid: np.full(rigid.shape, np.nan))
             every = check_plan(*case)
         assert (fast.samples, fast.measured) == (every.samples, every.measured)
         assert report(fast) == report(every)
