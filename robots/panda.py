@@ -7,6 +7,7 @@ opening, so the model has the seven arm joints only; joint and effort limits com
 
 from __future__ import annotations
 
+import functools
 import importlib.metadata
 from pathlib import Path
 
@@ -35,8 +36,10 @@ DEFAULT_FINGER_OPENING_M = 0.04
 """Each finger's travel from the centre [m] (URDF range 0 to 0.04)."""
 
 
+@functools.cache
 def example_robot_data_share() -> Path:
-    """The ``share`` folder of the installed example-robot-data (holds ``example-robot-data/``)."""
+    """The ``share`` folder of the installed example-robot-data (holds ``example-robot-data/``),
+    found once per process (listing the distribution's 2000 files takes ~15 ms)."""
     try:
         dist = importlib.metadata.distribution("example-robot-data")
     except importlib.metadata.PackageNotFoundError as err:
