@@ -43,7 +43,7 @@ def test_covering_spheres_hold_every_point_of_the_shape():
 
 
 def _gt_mat_rows():
-    """(problem, arm, rows function, labels, radius bound) of a solved 4-step GT+SF(M) plan's first move."""
+    """(problem, arm, PathRows, radius bound) of a solved 4-step GT+SF(M) plan's first move."""
     from lgp.logic import enumerate_skeletons
     from lgp.nlp import keyframes
     from lgp.nlp.paths import _radius_max_m, _rows_function, numeric_world
@@ -59,20 +59,19 @@ def _gt_mat_rows():
     nlp = keyframes.build(problem, skeleton, functions, choices, clearance_m=0.005)
     solution = keyframes.solve(nlp)
     world = numeric_world(nlp, nlp.move_worlds[0], solution.x)
-    rows_f, labels = _rows_function(nlp, world, "arm0")
-    return problem, problem.arm("arm0"), rows_f, labels, _radius_max_m(nlp)
+    return problem, problem.arm("arm0"), _rows_function(nlp, world, "arm0"), _radius_max_m(nlp)
 
 
 def test_dense_path_check_catches_a_pose_through_the_table():
     from lgp.nlp.paths import _dense_violation, dense_samples, reach_bounds_m
 
-    _, arm, rows_f, labels, radius_max = _gt_mat_rows()
+    _, arm, rows, radius_max = _gt_mat_rows()
     reach = reach_bounds_m(arm)
     clear = dense_samples(np.stack([arm.q_home, arm.q_home + 0.1]), reach, 0.005)
-    worst, evaluated = _dense_violation(rows_f, labels, clear, reach, radius_max)
+    worst, evaluated = _dense_violation(rows, clear, reach, radius_max)
     assert worst is None and len(evaluated) < len(clear) / 2     # the clear samples certify their neighbours
     through = np.stack([arm.q_home, np.array([0.0, 1.7, 0.0, -0.3, 0.0, 1.0, 0.785]), arm.q_home])
-    worst, _ = _dense_violation(rows_f, labels, dense_samples(through, reach, 0.005), reach, radius_max)
+    worst, _ = _dense_violation(rows, dense_samples(through, reach, 0.005), reach, radius_max)
     assert worst is not None and "table" in worst[0]
 
 
@@ -85,17 +84,17 @@ def test_conservative_advancement_finds_the_worst_row_of_every_sample():
     from lgp.nlp import paths
     from lgp.nlp.paths import _dense_violation, dense_samples, reach_bounds_m
 
-    _, arm, rows_f, labels, radius_max = _gt_mat_rows()
+    _, arm, rows, radius_max = _gt_mat_rows()
     reach = reach_bounds_m(arm)
     rng = np.random.default_rng(7)
     fewer = 0
     for _ in range(12):
         low = np.array(arm.q_home) + rng.normal(0.0, 0.5, 7) + np.array([0, 0.9, 0, 0.4, 0, 0, 0])
         samples = dense_samples(np.stack([arm.q_home, low, arm.q_home + rng.normal(0.0, 0.3, 7)]), reach, 0.005)
-        values = np.array(rows_f.map(len(samples))(samples.T))
+        values = np.array(rows.rows.map(len(samples))(samples.T))
         row, index = np.unravel_index(np.argmin(values), values.shape)
-        expected = None if values[row, index] >= -paths.DENSE_TOLERANCE_M2 else (labels[row], int(index))
-        worst, evaluated = _dense_violation(rows_f, labels, samples, reach, radius_max)
+        expected = None if values[row, index] >= -paths.DENSE_TOLERANCE_M2 else (rows.labels[row], int(index))
+        worst, evaluated = _dense_violation(rows, samples, reach, radius_max)
         skipped = np.setdiff1d(np.arange(len(samples)), evaluated)
         assert np.all(values[:, skipped] >= 0.0)
         assert (worst[:2] if worst else None) == expected

@@ -27,7 +27,7 @@ import numpy as np
 from lgp import geometry
 from lgp.nlp import collision
 from lgp.nlp.keyframes import MOVE_ACTIONS, KeyframeNlp, KeyframeSolution, solve
-from lgp.nlp.keyframes.nlp import PATH_IPOPT_OPTIONS
+from lgp.nlp.keyframes.nlp import PATH_IPOPT_OPTIONS, PATH_LAZY_ACTIVATION_M2
 
 REFINEMENTS = 3
 """Times a path whose dense check fails is re-solved with twice the waypoints."""
@@ -165,13 +165,25 @@ def plan_paths(nlp: KeyframeNlp, solution: KeyframeSolution, waypoints: int = 6,
     return tuple(segments)
 
 
-def _rows_function(nlp: KeyframeNlp, world: collision.World, arm: str) -> tuple[ca.Function, list]:
-    """q -> every collision row of ``arm`` in ``world`` without clearance (the spheres enclose
-    the meshes, so a row >= 0 means no contact), and the row labels."""
+@dataclass(frozen=True)
+class PathRows:
+    """One arm's collision rows in one world without clearance (the spheres enclose the meshes,
+    so a row >= 0 means no contact): ``rows`` maps q [rad] to every row, ``smallest`` to the
+    smallest one (what the dense walk reads at most samples: one number instead of thousands of
+    arm-arm rows), ``labels`` name each row."""
+
+    rows: ca.Function
+    smallest: ca.Function
+    labels: tuple[str, ...]
+
+
+def _rows_function(nlp: KeyframeNlp, world: collision.World, arm: str) -> PathRows:
+    """The :class:`PathRows` of ``arm`` in ``world``."""
     q = ca.SX.sym("q", nlp.functions[arm].kin.nq)
     rows = collision.collision_rows(nlp.problem, nlp.functions, world.at(arm, q), (arm,), 0.0)
-    labels = [name for name, expr, _ in rows for _ in range(expr.numel())]
-    return ca.Function("rows", [q], [ca.vertcat(*[expr for _, expr, _ in rows])]), labels
+    labels = tuple(name for name, expr, _ in rows for _ in range(expr.numel()))
+    expr = ca.vertcat(*[expr for _, expr, _ in rows])
+    return PathRows(ca.Function("rows", [q], [expr]), ca.Function("smallest_row", [q], [ca.mmin(expr)]), labels)
 
 
 def clearance_bound_m(smallest_row: float, radius_max_m: float) -> float:
@@ -201,21 +213,21 @@ def next_sample(travel_m: np.ndarray, index: int, slack_m: float) -> int:
     return max(index + 1, int(np.searchsorted(travel_m, travel_m[index] + slack_m, side="right")))
 
 
-def _dense_violation(rows_f, labels, samples: np.ndarray, reach_m: np.ndarray, radius_max_m: float):
+def _dense_violation(rows: PathRows, samples: np.ndarray, reach_m: np.ndarray, radius_max_m: float):
     """((label, sample index, value) of the most violated row over ``samples``, or None; the
     indices of the samples evaluated). Conservative advancement: a sample whose pairs all keep a
     clearance c certifies the later samples to which no point has moved more than c (they are
     clear too) and the walk goes on at the first sample beyond; every violating sample is
-    evaluated, so the worst row is the true worst."""
+    evaluated, so the worst row is the true worst (its label read from all rows there)."""
     travel = travel_bound_m(samples, reach_m)
     worst, i, evaluated = None, 0, []
     while i < len(samples):
-        values = np.array(rows_f(samples[i])).ravel()
+        value = float(rows.smallest(samples[i]))
         evaluated.append(i)
-        k = int(np.argmin(values))
-        if values[k] < -DENSE_TOLERANCE_M2 and (worst is None or values[k] < worst[2]):
-            worst = (labels[k], i, float(values[k]))
-        i = next_sample(travel, i, clearance_bound_m(float(values[k]), radius_max_m))
+        if value < -DENSE_TOLERANCE_M2 and (worst is None or value < worst[2]):
+            values = np.array(rows.rows(samples[i])).ravel()
+            worst = (rows.labels[int(np.argmin(values))], i, value)
+        i = next_sample(travel, i, clearance_bound_m(value, radius_max_m))
     return worst, np.array(evaluated, dtype=int)
 
 
@@ -245,10 +257,10 @@ def _solve_segment(nlp, step, label, arm, ends, world, touches, waypoints, seed,
     interior = list(np.linspace(a, b, waypoints))[1:-1]
     checks = 0
     radius_max = _radius_max_m(nlp)
-    for piece, (rows_f, labels) in parts:   # the straight retreat and approach are fixed
+    for piece, rows in parts:   # the straight retreat and approach are fixed
         samples = dense_samples(piece, reach, max_step_m)
         checks += len(samples)
-        worst, _ = _dense_violation(rows_f, labels, samples, reach, radius_max)
+        worst, _ = _dense_violation(rows, samples, reach, radius_max)
         if worst is not None:
             where = "retreat" if piece is parts[0][0] else "approach"
             return _segment(step, arm, head, interior, tail, False,
@@ -260,7 +272,7 @@ def _solve_segment(nlp, step, label, arm, ends, world, touches, waypoints, seed,
         middle = np.stack([a] + interior + [b])
         samples = dense_samples(middle, reach, max_step_m)
         checks += len(samples)
-        worst, _ = _dense_violation(*middle_rows, samples, reach, radius_max)
+        worst, _ = _dense_violation(middle_rows, samples, reach, radius_max)
         if worst is None:
             return _segment(step, arm, head, interior, tail, True, (), opening, checks, touches)
         violations = ((f"{worst[0]} at dense sample {worst[1]} of {len(samples)}", -worst[2]),)
@@ -285,7 +297,7 @@ def _solve_interior(nlp, world, step, label, arm, a, b, n: int, seed: int, previ
     failed: the NLP then cannot leave that spot unchecked again)."""
     f = nlp.functions[arm]
     path_nlp = KeyframeNlp(nlp.problem, nlp.skeleton, nlp.functions, clearance_m=nlp.clearance_m,
-                           ipopt_options=PATH_IPOPT_OPTIONS)
+                           ipopt_options=PATH_IPOPT_OPTIONS, lazy_activation=PATH_LAZY_ACTIVATION_M2)
     path = [ca.DM(a)]
     for k in range(1, n + 1):
         guess = np.clip(point_at(previous, k / (n + 1)), f.lower, f.upper)
