@@ -130,7 +130,6 @@ class _ArmPlacer:
         self.data = arm.model.createData()
         self.gdata = pin.GeometryData(arm.geometry)
         self.links, shapes = arm_shapes(arm, True)
-        self.shapes = shapes
         self.bounds = [_bounding(s) for s in shapes]
         self.tcp = arm.model.getFrameId(arm.tcp_frame)
         self.hand = arm.model.getFrameId(arm.hand_frame) if arm.hand_frame else None
@@ -282,19 +281,19 @@ def _measure(bodies, where, touch, held_by, clearance_m, request, out, support: 
     base = np.array([b.group == "base" for b, _ in bodies])
     ground = np.array([b.name == support for b, _ in bodies])
     todo = candidates & ~((base[:, None] & ground[None]) | (ground[:, None] & base[None]))   # bases stand on it
-    certified = np.zeros_like(todo)
+    left = np.full(todo.shape, np.nan)   # slack left of the pairs the walk certifies here [m]
     if walk is not None:
         walk.prepare(len(bodies))
         if only_moving:
             left = walk.remaining_m(rigid)
-            certified = todo & ~np.isnan(left)
+    certified = todo & ~np.isnan(left)
     for i, j in zip(*np.nonzero(todo & ~certified), strict=True):
         measure(i, j)
     # a certified pair whose remaining slack is at least the smallest slack so far cannot lower
     # it, nor be reported: it is skipped; the others are measured (the walk's next sample is
     # then the one measuring every pair would choose)
     ci, cj = np.nonzero(certified)
-    for k in np.argsort(left[ci, cj], kind="stable") if len(ci) else ():
+    for k in np.argsort(left[ci, cj], kind="stable"):
         if left[ci[k], cj[k]] >= slack:
             break
         measure(ci[k], cj[k])

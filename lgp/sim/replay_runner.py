@@ -48,7 +48,6 @@ def _relative(R_world_a: np.ndarray, p_world_a: np.ndarray, R_world_b: np.ndarra
     return R_world_a.T @ R_world_b, R_world_a.T @ (p_world_b - p_world_a)
 
 
-
 @dataclass(eq=False)
 class _Watch:
     """What one phase measures: slips against references, relied contacts, declared pairs."""
