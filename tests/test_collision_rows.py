@@ -128,7 +128,7 @@ def test_arm_arm_rows_leave_out_hands_only_where_both_arms_share_an_object(touch
         q = {arm.name: rng.uniform(arm.model.lowerPositionLimit, arm.model.upperPositionLimit) for arm in (arm0, arm1)}
         opening = {arm.name: arm.finger_geometry_opening_m for arm in (arm0, arm1)}
         world = World(q, opening, dict(problem.objects), {}, touch)
-        rows = dict((name, expr) for name, expr, _ in collision_rows(problem, functions, world, ("arm0",), clearance))
+        rows = {block.name: block.rows for block in collision_rows(problem, functions, world, ("arm0",), clearance)}
         got = np.sort(np.array(ca.DM(rows["arm0 clear of arm1"])).ravel())
         a, ra, ha, ba = _pinocchio_spheres(arm0, q["arm0"])
         b, rb, hb, bb = _pinocchio_spheres(arm1, q["arm1"])
@@ -139,3 +139,71 @@ def test_arm_arm_rows_leave_out_hands_only_where_both_arms_share_an_object(touch
         expected = np.sort(d2[keep])
         assert got.shape == expected.shape
         np.testing.assert_allclose(got, expected, atol=1e-9)
+
+
+def test_row_blocks_convert_to_each_pairs_gap_in_metres():
+    """Reference: the spheres placed by Pinocchio, the gap d − (r1 + r2 + c) of every arm-arm
+    pair, d_box − (r + c) of every sphere against each box, and height − (r + c) above the
+    support, in numpy; ``RowBlock.clearance_m`` must give the same numbers (the dense path walk
+    advances by them). Planted fault caught: √row read as the gap (radii ignored)."""
+    from lgp.nlp import keyframes
+    from lgp.nlp.collision import World, collision_rows
+    from problems import bottle
+    problem = bottle.problem(arms=2)
+    arm0, arm1 = problem.arms
+    functions = {arm.name: keyframes.ArmFunctions(arm) for arm in problem.arms}
+    support = next(b for b in problem.boxes if b.name == problem.support)
+    top_z = support.T_world_box[2, 3] + support.size_m[2] / 2
+    rng = np.random.default_rng(6)
+    clearance = 0.005
+    checked = set()
+    for _ in range(3):
+        q = {arm.name: rng.uniform(arm.model.lowerPositionLimit, arm.model.upperPositionLimit) for arm in (arm0, arm1)}
+        opening = {arm.name: arm.finger_geometry_opening_m for arm in (arm0, arm1)}
+        world = World(q, opening, dict(problem.objects), {}, frozenset())
+        gaps = {block.name: np.array(ca.DM(block.clearance_m())).ravel()
+                for block in collision_rows(problem, functions, world, ("arm0",), clearance)}
+        a, ra, _, ba = _pinocchio_spheres(arm0, q["arm0"])
+        b, rb, _, bb = _pinocchio_spheres(arm1, q["arm1"])
+        pair = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2) - (ra[:, None] + rb[None, :] + clearance)
+        expected = {"arm0 clear of arm1": pair[~ba[:, None] & ~bb[None, :]]}
+        expected.update({f"arm0 clear of {box.name}": np.array([_box_distance(box, p) for p in a]) - (ra + clearance)
+                         for box in problem.boxes if box.name != problem.support})
+        table = functions["arm0"].sphere_table_mask
+        expected[f"arm0 spheres above {support.name}"] = a[table, 2] - (top_z + ra[table] + clearance)
+        for name, values in expected.items():
+            assert gaps[name].shape == values.shape, name
+            np.testing.assert_allclose(np.sort(gaps[name]), np.sort(values), atol=1e-9, err_msg=name)
+            checked.add(name)
+    assert len(checked) >= 3
+
+
+@pytest.mark.parametrize("holder", ["arm1", "arm0"])
+def test_hands_collide_with_other_arms_loads_in_the_middle_of_a_move(holder):
+    """The tool placed (through the holder's grasp) 6 cm behind the other arm's TCP, inside its
+    hand (Pinocchio places both hands): at a keyframe that hand-load pair is left to the mesh verification (no negative
+    row names it), in the middle of a move (``hands_clear_loads``) its rows must go negative.
+    Both ways round: arm0's hand against a tool arm1 holds, arm0 carrying a tool into arm1's
+    hand."""
+    from lgp import spatial
+    from lgp.nlp import keyframes
+    from lgp.nlp.collision import World, collision_rows
+    from problems import bottle
+    problem = bottle.problem(arms=2)
+    functions = {arm.name: keyframes.ArmFunctions(arm) for arm in problem.arms}
+    q = {arm.name: np.asarray(arm.q_home, dtype=float) for arm in problem.arms}
+    opening = {arm.name: arm.finger_geometry_opening_m for arm in problem.arms}
+    other = "arm0" if holder == "arm1" else "arm1"
+    T_world_holder = np.array(functions[holder].tcp(q[holder]))
+    T_world_hand = np.array(functions[other].tcp(q[other])) @ spatial.translation(np.array([0.0, 0.0, -0.06]))
+    T_holder_tool = spatial.compose(spatial.inverse(T_world_holder), T_world_hand)
+    poses = {obj: T for obj, T in problem.objects.items() if obj != "tool"}
+    world = World(q, opening, poses, {"tool": (holder, ca.DM(T_holder_tool))}, frozenset())
+    name = "arm0 clear of tool" if holder == "arm1" else "tool held by arm0 clear of arm1"
+
+    def smallest(w):
+        blocks = [b for b in collision_rows(problem, functions, w, ("arm0",), 0.0) if b.name.startswith(name)]
+        return min(float(np.min(np.array(ca.DM(b.rows)))) for b in blocks)
+
+    assert smallest(world) >= 0.0
+    assert smallest(world.at(hands_clear_loads=True)) < -1e-3

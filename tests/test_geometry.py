@@ -43,10 +43,10 @@ def test_covering_spheres_hold_every_point_of_the_shape():
 
 
 def _gt_mat_rows():
-    """(problem, arm, PathRows, radius bound) of a solved 4-step GT+SF(M) plan's first move."""
+    """(problem, arm, PathRows) of a solved 4-step GT+SF(M) plan's first move."""
     from lgp.logic import enumerate_skeletons
     from lgp.nlp import keyframes
-    from lgp.nlp.paths import _radius_max_m, _rows_function, numeric_world
+    from lgp.nlp.paths import _rows_function, numeric_world
     from lgp.planner import PlannerConfig
     from lgp.scoring import force_choices
     from problems import bottle
@@ -59,19 +59,19 @@ def _gt_mat_rows():
     nlp = keyframes.build(problem, skeleton, functions, choices, clearance_m=0.005)
     solution = keyframes.solve(nlp)
     world = numeric_world(nlp, nlp.move_worlds[0], solution.x)
-    return problem, problem.arm("arm0"), _rows_function(nlp, world, "arm0"), _radius_max_m(nlp)
+    return problem, problem.arm("arm0"), _rows_function(nlp, world, "arm0")
 
 
 def test_dense_path_check_catches_a_pose_through_the_table():
     from lgp.nlp.paths import _dense_violation, dense_samples, reach_bounds_m
 
-    _, arm, rows, radius_max = _gt_mat_rows()
+    _, arm, rows = _gt_mat_rows()
     reach = reach_bounds_m(arm)
     clear = dense_samples(np.stack([arm.q_home, arm.q_home + 0.1]), reach, 0.005)
-    worst, evaluated = _dense_violation(rows, clear, reach, radius_max)
+    worst, evaluated = _dense_violation(rows, clear, reach)
     assert worst is None and len(evaluated) < len(clear) / 2     # the clear samples certify their neighbours
     through = np.stack([arm.q_home, np.array([0.0, 1.7, 0.0, -0.3, 0.0, 1.0, 0.785]), arm.q_home])
-    worst, _ = _dense_violation(rows, dense_samples(through, reach, 0.005), reach, radius_max)
+    worst, _ = _dense_violation(rows, dense_samples(through, reach, 0.005), reach)
     assert worst is not None and "table" in worst[0]
 
 
@@ -84,7 +84,7 @@ def test_conservative_advancement_finds_the_worst_row_of_every_sample():
     from lgp.nlp import paths
     from lgp.nlp.paths import _dense_violation, dense_samples, reach_bounds_m
 
-    _, arm, rows, radius_max = _gt_mat_rows()
+    _, arm, rows = _gt_mat_rows()
     reach = reach_bounds_m(arm)
     rng = np.random.default_rng(7)
     fewer = 0
@@ -94,7 +94,7 @@ def test_conservative_advancement_finds_the_worst_row_of_every_sample():
         values = np.array(rows.rows.map(len(samples))(samples.T))
         row, index = np.unravel_index(np.argmin(values), values.shape)
         expected = None if values[row, index] >= -paths.DENSE_TOLERANCE_M2 else (rows.labels[row], int(index))
-        worst, evaluated = _dense_violation(rows, samples, reach, radius_max)
+        worst, evaluated = _dense_violation(rows, samples, reach)
         skipped = np.setdiff1d(np.arange(len(samples)), evaluated)
         assert np.all(values[:, skipped] >= 0.0)
         assert (worst[:2] if worst else None) == expected
@@ -102,27 +102,3 @@ def test_conservative_advancement_finds_the_worst_row_of_every_sample():
             assert worst[2] == pytest.approx(float(values[row, index]), abs=1e-12)
         fewer += len(evaluated) < len(samples)
     assert fewer >= 10
-
-
-def test_clearance_bound_is_below_the_true_clearance():
-    # spheres of radius up to R/2 against a box: the bound read from the squared row never
-    # exceeds the exact clearance (distance to the box minus the radius), and a linear row (a
-    # height above the support) bounds itself. Planted fault: reading √row as the clearance
-    # (the radius ignored) overestimates it.
-    from lgp.nlp.paths import clearance_bound_m
-
-    rng = np.random.default_rng(2)
-    half, radius_max = np.array([0.1, 0.2, 0.05]), 0.2
-    worst_ratio = 0.0
-    for _ in range(2000):
-        center, r = rng.uniform(-0.6, 0.6, 3), rng.uniform(0.0, radius_max / 2)
-        distance = float(np.linalg.norm(np.maximum(np.abs(center) - half, 0.0)))
-        row = distance ** 2 - r ** 2
-        if row <= 0.0:
-            continue
-        bound = clearance_bound_m(row, radius_max)
-        assert 0.0 < bound <= distance - r + 1e-12
-        worst_ratio = max(worst_ratio, np.sqrt(row) / (distance - r))
-        assert clearance_bound_m(0.03, radius_max) <= 0.03
-    assert worst_ratio > 1.5   # the planted fault's reading would overestimate
-

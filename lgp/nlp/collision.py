@@ -19,6 +19,8 @@ every movable object at its current pose (symbolic where the NLP chooses it). Pa
 Every row is ``>= 0`` when the pair keeps ``clearance_m``. Support rows are linear in the sphere
 heights; the others are squared distances minus squared (radius + clearance) [m²],
 continuously differentiable, and lazy (the solver adds only those a solution comes close to).
+Each block (:class:`RowBlock`) carries its rows' radius sums, so that a row converts to the
+pair's clearance in metres (``RowBlock.clearance_m``).
 """
 
 from __future__ import annotations
@@ -29,6 +31,28 @@ import casadi as ca
 import numpy as np
 
 from lgp import geometry, spatial
+
+
+@dataclass(frozen=True)
+class RowBlock:
+    """One labelled block of collision rows, each ``>= 0`` when its pair keeps the clearance.
+
+    ``radius_m`` holds each row's radius sum (radii plus clearance) [m] for a block of squared
+    rows (d² − R² [m²]), None for a block of linear rows (a sphere's height above the support
+    minus its padded radius [m])."""
+
+    name: str
+    rows: ca.SX
+    lazy: bool
+    radius_m: np.ndarray | None = None
+
+    def clearance_m(self) -> ca.SX:
+        """Each row's gap beyond its block's clearance [m]: the row itself if linear, else
+        √(row + R²) − R = d − R (negative where the pair is closer)."""
+        if self.radius_m is None:
+            return self.rows
+        radius = ca.DM(np.asarray(self.radius_m, dtype=float))
+        return ca.sqrt(ca.fmax(self.rows + radius ** 2, 0.0)) - radius
 
 
 @dataclass(frozen=True)
@@ -46,14 +70,21 @@ class World:
     poses: dict
     held: dict = field(default_factory=dict)
     touch: frozenset = frozenset()
+    hands_clear_loads: bool = False
+    """If True, a hand collides with the objects other arms hold (the middle of a move, where no
+    hand meets a load); else those pairs are left to the mesh verification (keyframes, where
+    hands meet loads by design: a fixture hand beside the carried bottle, a handover)."""
 
-    def at(self, arm: str | None = None, q=None, opening_m: float | None = None, touch=None, add_touch=()):
+    def at(self, arm: str | None = None, q=None, opening_m: float | None = None, touch=None, add_touch=(),
+           hands_clear_loads: bool | None = None):
         """This world with ``arm`` at ``q`` and finger travel ``opening_m`` (where given), its
-        contacts replaced by ``touch`` (if given) and extended by ``add_touch``."""
+        contacts replaced by ``touch`` (if given) and extended by ``add_touch``, and
+        ``hands_clear_loads`` set (if given)."""
         q_all = {**self.q, arm: q} if q is not None else self.q
         opening = {**self.opening_m, arm: opening_m} if opening_m is not None else self.opening_m
         contacts = (self.touch if touch is None else frozenset(touch)) | frozenset(add_touch)
-        return World(q_all, opening, self.poses, self.held, contacts)
+        clear = self.hands_clear_loads if hands_clear_loads is None else hands_clear_loads
+        return World(q_all, opening, self.poses, self.held, contacts, clear)
 
     def pose(self, functions: dict, obj: str):
         """T_world_obj of ``obj``, held ones at their hand's TCP."""
@@ -64,8 +95,8 @@ class World:
 
 
 def collision_rows(problem, functions: dict, world: World, acting, clearance_m: float = 0.0
-                   ) -> list[tuple[str, ca.SX, bool]]:
-    """(name, rows, lazy) for the ``acting`` arms in ``world``; ``functions`` maps arm names to
+                   ) -> list[RowBlock]:
+    """The row blocks of the ``acting`` arms in ``world``; ``functions`` maps arm names to
     ``lgp.nlp.keyframes.ArmFunctions``."""
     out = []
     support = next((b for b in problem.boxes if b.name == problem.support), None)
@@ -79,33 +110,36 @@ def collision_rows(problem, functions: dict, world: World, acting, clearance_m: 
         radii = f.sphere_radii + clearance_m
         if support_top_z is not None:
             mask = np.flatnonzero(f.sphere_table_mask).tolist()
-            out.append((f"{arm} spheres above {support.name}",
-                        centers[2, mask].T - (support_top_z + radii[mask]), False))
+            out.append(RowBlock(f"{arm} spheres above {support.name}",
+                                centers[2, mask].T - (support_top_z + radii[mask]), False))
         for box in problem.boxes:
             if box.name != problem.support:
                 skip_hand = (arm, box.name) in world.touch
                 rows = _arm_function(f, ("box", box.name, clearance_m, skip_hand), lambda f=f, box=box, s=skip_hand:
                                      sphere_box_rows(*_masked(f, clearance_m, s), box))(q, w)
-                out.append((f"{arm} clear of {box.name}", rows, True))
+                out.append(RowBlock(f"{arm} clear of {box.name}", rows, True, _kept_radii(f, clearance_m, skip_hand)))
         for cyl in problem.cylinders:
             rows = _arm_function(f, ("cylinder", cyl.name, clearance_m), lambda f=f, c=cyl: sphere_cylinder_rows(
                 f.sphere_centers(f.kin.q, f.w), f.sphere_radii + clearance_m, c))(q, w)
-            out.append((f"{arm} clear of {cyl.name}", rows, True))
+            out.append(RowBlock(f"{arm} clear of {cyl.name}", rows, True, radii))
         for obj, shapes in problem.object_shapes.items():
             if world.held.get(obj, (None,))[0] == arm:
                 continue
-            # another arm's load is skipped by this hand like that arm's own hand (meshes verify it)
-            skip_hand = (arm, obj) in world.touch or obj in world.held
+            # another arm's load is skipped by this hand like that arm's own hand (meshes verify it),
+            # but in the middle of a move
+            skip_hand = (arm, obj) in world.touch or (obj in world.held and not world.hands_clear_loads)
             T = world.pose(functions, obj)
             for shape in shapes:
                 rows = _object_function(f, shape, clearance_m, skip_hand)(q, w, ca.vec(T))
                 if rows.numel():
-                    out.append((f"{arm} clear of {obj} {shape.name}", rows, True))
+                    out.append(RowBlock(f"{arm} clear of {obj} {shape.name}", rows, True,
+                                        _kept_radii(f, clearance_m, skip_hand)))
         for other, fo in functions.items():
             if other != arm and fo.sphere_centers is not None:
                 hands = not _sharing(world, arm, other)
-                rows = _pair_function(f, fo, clearance_m, hands)(q, w, world.q[other], world.opening_m[other])
-                out.append((f"{arm} clear of {other}", rows, True))
+                pair, radius_sum = _pair_function(f, fo, clearance_m, hands)
+                out.append(RowBlock(f"{arm} clear of {other}", pair(q, w, world.q[other], world.opening_m[other]),
+                                    True, radius_sum))
         for obj, (holder, _) in world.held.items():
             if holder == arm:
                 out += _held_rows(problem, functions, world, arm, obj, clearance_m, support, support_top_z)
@@ -113,7 +147,7 @@ def collision_rows(problem, functions: dict, world: World, acting, clearance_m: 
 
 
 def _held_rows(problem, functions, world: World, arm: str, obj: str, clearance_m: float, support,
-               support_top_z) -> list[tuple[str, ca.SX, bool]]:
+               support_top_z) -> list[RowBlock]:
     """Rows of the object ``obj`` that ``arm`` holds against everything but that arm."""
     local, radii = geometry.object_spheres(problem.object_shapes.get(obj, ()))
     if not len(radii):
@@ -124,26 +158,33 @@ def _held_rows(problem, functions, world: World, arm: str, obj: str, clearance_m
     out = []
     touching = {b for a, b in world.touch if a == obj}
     if support_top_z is not None and support.name not in touching:
-        out.append((f"{obj} held by {arm} above {support.name}", centers[2, :].T - (support_top_z + padded), True))
+        out.append(RowBlock(f"{obj} held by {arm} above {support.name}", centers[2, :].T - (support_top_z + padded),
+                            True))
     for box in problem.boxes:
         if box.name != problem.support and box.name not in touching:
-            out.append((f"{obj} held by {arm} clear of {box.name}", sphere_box_rows(centers, padded, box), True))
+            out.append(RowBlock(f"{obj} held by {arm} clear of {box.name}", sphere_box_rows(centers, padded, box), True,
+                                padded))
     for cyl in problem.cylinders:
-        out.append((f"{obj} held by {arm} clear of {cyl.name}", sphere_cylinder_rows(centers, padded, cyl), True))
+        out.append(RowBlock(f"{obj} held by {arm} clear of {cyl.name}", sphere_cylinder_rows(centers, padded, cyl),
+                            True, padded))
     for other, shapes in problem.object_shapes.items():
         if other == obj or other in touching:
             continue
         T_other = world.pose(functions, other)
         for shape in shapes:
-            out.append((f"{obj} held by {arm} clear of {other} {shape.name}",
-                        shape_rows(centers, padded, shape, T_other), True))
+            out.append(RowBlock(f"{obj} held by {arm} clear of {other} {shape.name}",
+                                shape_rows(centers, padded, shape, T_other), True, padded))
     for other, fo in functions.items():
         if other != arm and fo.sphere_centers is not None:
-            # the other arm's hand is skipped like hand against hand (meshes verify it)
-            keep = np.flatnonzero(~fo.sphere_base_mask & ~fo.sphere_hand_mask).tolist()
+            # the other arm's hand is skipped like hand against hand (meshes verify it), but in the
+            # middle of a move
+            hand = np.zeros_like(fo.sphere_hand_mask) if world.hands_clear_loads else fo.sphere_hand_mask
+            keep = np.flatnonzero(~fo.sphere_base_mask & ~hand).tolist()
             theirs = fo.sphere_centers(world.q[other], world.opening_m[other])[:, keep]
-            out.append((f"{obj} held by {arm} clear of {other}",
-                        sphere_pair_rows(centers, padded, theirs, fo.sphere_radii[keep]), True))
+            i, j = _all_pairs(len(padded), len(keep))
+            out.append(RowBlock(f"{obj} held by {arm} clear of {other}",
+                                sphere_pair_rows(centers, padded, theirs, fo.sphere_radii[keep]), True,
+                                padded[i] + fo.sphere_radii[keep][j]))
     return out
 
 
@@ -156,11 +197,20 @@ def _arm_function(f, key, build_rows) -> ca.Function:
     return f.collision_cache[key]
 
 
+def _kept(f, skip_hand: bool) -> list[int]:
+    """Indices of the arm's spheres in its rows: all, or all but the hand and fingers if ``skip_hand``."""
+    return np.flatnonzero(~f.sphere_hand_mask if skip_hand else np.ones_like(f.sphere_hand_mask)).tolist()
+
+
+def _kept_radii(f, clearance_m: float, skip_hand: bool) -> np.ndarray:
+    """Padded radii [m] of the spheres ``_kept`` selects."""
+    return f.sphere_radii[_kept(f, skip_hand)] + clearance_m
+
+
 def _masked(f, clearance_m: float, skip_hand: bool):
     """(centres, padded radii) of the arm's spheres as functions of (q, opening), without the
     hand and fingers if ``skip_hand``."""
-    keep = np.flatnonzero(~f.sphere_hand_mask if skip_hand else np.ones_like(f.sphere_hand_mask)).tolist()
-    return f.sphere_centers(f.kin.q, f.w)[:, keep], f.sphere_radii[keep] + clearance_m
+    return f.sphere_centers(f.kin.q, f.w)[:, _kept(f, skip_hand)], _kept_radii(f, clearance_m, skip_hand)
 
 
 def _object_function(f, shape, clearance_m: float, skip_hand: bool) -> ca.Function:
@@ -187,21 +237,21 @@ def _sharing(world: World, arm: str, other: str) -> bool:
     return bool(_engaged_with(world, arm) & _engaged_with(world, other))
 
 
-def _pair_function(f, fo, clearance_m: float, hands: bool = False) -> ca.Function:
-    """(q, opening, q_other, opening_other) -> the arm-arm rows of ``f``'s arm against ``fo``'s,
-    hand against hand included if ``hands``, built once."""
+def _pair_function(f, fo, clearance_m: float, hands: bool = False) -> tuple[ca.Function, np.ndarray]:
+    """((q, opening, q_other, opening_other) -> the arm-arm rows of ``f``'s arm against ``fo``'s,
+    hand against hand included if ``hands``; the rows' radius sums [m]), built once."""
     key = ("pair", fo.arm.name, clearance_m, hands)
     if key not in f.collision_cache:
         q_other, w_other = ca.SX.sym("q_other", fo.kin.nq), ca.SX.sym("w_other")
         a_all, b_all = f.sphere_centers(f.kin.q, f.w), fo.sphere_centers(q_other, w_other)
-        na, nb = a_all.shape[1], b_all.shape[1]
-        i, j = np.meshgrid(np.arange(na), np.arange(nb))
-        i, j = i.ravel(), j.ravel()
+        i, j = _all_pairs(a_all.shape[1], b_all.shape[1])
         keep = ~f.sphere_base_mask[i] & ~fo.sphere_base_mask[j]
         if not hands:
             keep &= ~(f.sphere_hand_mask[i] & fo.sphere_hand_mask[j])
-        rows = _pairs(a_all, b_all, i[keep], j[keep], f.sphere_radii[i[keep]] + fo.sphere_radii[j[keep]] + clearance_m)
-        f.collision_cache[key] = ca.Function(f"pair_{fo.arm.name}", [f.kin.q, f.w, q_other, w_other], [rows])
+        radius_sum = f.sphere_radii[i[keep]] + fo.sphere_radii[j[keep]] + clearance_m
+        rows = _pairs(a_all, b_all, i[keep], j[keep], radius_sum)
+        f.collision_cache[key] = (ca.Function(f"pair_{fo.arm.name}", [f.kin.q, f.w, q_other, w_other], [rows]),
+                                  radius_sum)
     return f.collision_cache[key]
 
 
@@ -210,11 +260,17 @@ def _pairs(a: ca.SX, b: ca.SX, i: np.ndarray, j: np.ndarray, radius_sum: np.ndar
     return (ca.sum1(diff ** 2) - ca.DM(radius_sum).T ** 2).T
 
 
+def _all_pairs(na: int, nb: int) -> tuple[np.ndarray, np.ndarray]:
+    """(i, j): the index of the first and of the second sphere of every pair of ``na`` × ``nb``
+    spheres, in the order of the pair rows."""
+    i, j = np.meshgrid(np.arange(na), np.arange(nb))
+    return i.ravel(), j.ravel()
+
+
 def sphere_pair_rows(a: ca.SX, radii_a: np.ndarray, b: ca.SX, radii_b: np.ndarray) -> ca.SX:
     """Squared centre distance minus squared radius sum of every sphere of ``a`` (3, na) with
-    every sphere of ``b`` (3, nb) [m²]."""
-    i, j = np.meshgrid(np.arange(a.shape[1]), np.arange(b.shape[1]))
-    i, j = i.ravel(), j.ravel()
+    every sphere of ``b`` (3, nb) [m²], in ``_all_pairs`` order."""
+    i, j = _all_pairs(a.shape[1], b.shape[1])
     return _pairs(a, b, i, j, radii_a[i] + radii_b[j])
 
 

@@ -24,10 +24,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from lgp import geometry
 from lgp.nlp import collision
 from lgp.nlp.keyframes import MOVE_ACTIONS, KeyframeNlp, KeyframeSolution, solve
-from lgp.nlp.keyframes.nlp import PATH_IPOPT_OPTIONS
+from lgp.nlp.keyframes.nlp import PATH_IPOPT_OPTIONS, PATH_LAZY_ACTIVATION_M2
 
 REFINEMENTS = 3
 """Times a path whose dense check fails is re-solved with twice the waypoints."""
@@ -132,7 +131,7 @@ def numeric_world(nlp: KeyframeNlp, world: collision.World, x_value) -> collisio
     q = dict(zip(world.q, values[:nq], strict=True))
     poses = dict(zip(world.poses, values[nq:nq + npose], strict=True))
     held = {obj: (arm, values[nq + npose + i]) for i, (obj, (arm, _)) in enumerate(world.held.items())}
-    return collision.World(q, dict(world.opening_m), poses, held, world.touch)
+    return collision.World(q, dict(world.opening_m), poses, held, world.touch, world.hands_clear_loads)
 
 
 def plan_paths(nlp: KeyframeNlp, solution: KeyframeSolution, waypoints: int = 6, seed: int = 0,
@@ -168,9 +167,9 @@ def plan_paths(nlp: KeyframeNlp, solution: KeyframeSolution, waypoints: int = 6,
 @dataclass(frozen=True)
 class PathRows:
     """One arm's collision rows in one world without clearance (the spheres enclose the meshes,
-    so a row >= 0 means no contact): ``rows`` maps q [rad] to every row, ``smallest`` to the
-    smallest one (what the dense walk reads at most samples: one number instead of thousands of
-    arm-arm rows), ``labels`` name each row."""
+    so a row >= 0 means no contact): ``rows`` maps q [rad] to every row, ``smallest`` to (the
+    smallest row, the smallest clearance of any pair [m]) (what the dense walk reads at most
+    samples: two numbers instead of thousands of arm-arm rows), ``labels`` name each row."""
 
     rows: ca.Function
     smallest: ca.Function
@@ -180,21 +179,12 @@ class PathRows:
 def _rows_function(nlp: KeyframeNlp, world: collision.World, arm: str) -> PathRows:
     """The :class:`PathRows` of ``arm`` in ``world``."""
     q = ca.SX.sym("q", nlp.functions[arm].kin.nq)
-    rows = collision.collision_rows(nlp.problem, nlp.functions, world.at(arm, q), (arm,), 0.0)
-    labels = tuple(name for name, expr, _ in rows for _ in range(expr.numel()))
-    expr = ca.vertcat(*[expr for _, expr, _ in rows])
-    return PathRows(ca.Function("rows", [q], [expr]), ca.Function("smallest_row", [q], [ca.mmin(expr)]), labels)
-
-
-def clearance_bound_m(smallest_row: float, radius_max_m: float) -> float:
-    """A lower bound [m] on the clearance of every pair whose collision rows are all at least
-    ``smallest_row``: a row is either linear (a sphere's height above the support minus its
-    radius [m]) or squared (d² − R² [m²] with the radius sum R <= ``radius_max_m``, whose
-    clearance d − R = √(row + R²) − R falls as R grows); the smaller of the two readings bounds
-    both kinds. Negative when the row is."""
-    if smallest_row <= 0.0:
-        return smallest_row
-    return min(smallest_row, float(np.sqrt(smallest_row + radius_max_m ** 2)) - radius_max_m)
+    blocks = collision.collision_rows(nlp.problem, nlp.functions, world.at(arm, q), (arm,), 0.0)
+    labels = tuple(block.name for block in blocks for _ in range(block.rows.numel()))
+    expr = ca.vertcat(*[block.rows for block in blocks])
+    gaps = ca.vertcat(*[block.clearance_m() for block in blocks])
+    return PathRows(ca.Function("rows", [q], [expr]),
+                    ca.Function("smallest_row", [q], [ca.mmin(expr), ca.mmin(gaps)]), labels)
 
 
 def travel_bound_m(samples: np.ndarray, reach_m: np.ndarray) -> np.ndarray:
@@ -213,30 +203,23 @@ def next_sample(travel_m: np.ndarray, index: int, slack_m: float) -> int:
     return max(index + 1, int(np.searchsorted(travel_m, travel_m[index] + slack_m, side="right")))
 
 
-def _dense_violation(rows: PathRows, samples: np.ndarray, reach_m: np.ndarray, radius_max_m: float):
+def _dense_violation(rows: PathRows, samples: np.ndarray, reach_m: np.ndarray):
     """((label, sample index, value) of the most violated row over ``samples``, or None; the
     indices of the samples evaluated). Conservative advancement: a sample whose pairs all keep a
-    clearance c certifies the later samples to which no point has moved more than c (they are
-    clear too) and the walk goes on at the first sample beyond; every violating sample is
-    evaluated, so the worst row is the true worst (its label read from all rows there)."""
+    clearance c [m] (each pair's own, ``collision.RowBlock.clearance_m``) certifies the later
+    samples to which no point has moved more than c (they are clear too) and the walk goes on at
+    the first sample beyond; every violating sample is evaluated, so the worst row is the true
+    worst (its label read from all rows there)."""
     travel = travel_bound_m(samples, reach_m)
     worst, i, evaluated = None, 0, []
     while i < len(samples):
-        value = float(rows.smallest(samples[i]))
+        value, gap_m = (float(v) for v in rows.smallest(samples[i]))
         evaluated.append(i)
         if value < -DENSE_TOLERANCE_M2 and (worst is None or value < worst[2]):
             values = np.array(rows.rows(samples[i])).ravel()
             worst = (rows.labels[int(np.argmin(values))], i, value)
-        i = next_sample(travel, i, clearance_bound_m(value, radius_max_m))
+        i = next_sample(travel, i, gap_m)
     return worst, np.array(evaluated, dtype=int)
-
-
-def _radius_max_m(nlp: KeyframeNlp) -> float:
-    """Twice the largest sphere radius of any arm or object [m]: a bound on every row's radius sum."""
-    radii = [float(np.max(f.sphere_radii)) for f in nlp.functions.values() if len(f.sphere_radii)]
-    radii += [float(np.max(r)) for r in (geometry.object_spheres(shapes)[1]
-                                         for shapes in nlp.problem.object_shapes.values()) if len(r)]
-    return 2.0 * max(radii, default=0.0)
 
 
 def _solve_segment(nlp, step, label, arm, ends, world, touches, waypoints, seed, max_step_m, openings):
@@ -251,16 +234,16 @@ def _solve_segment(nlp, step, label, arm, ends, world, touches, waypoints, seed,
              (np.stack(tail), _rows_function(nlp, world.at(arm, opening_m=openings[1], add_touch=touches[1]), arm))]
     held = {obj for obj, (holder, _) in world.held.items() if holder == arm}
     load_touch = {(a_, b_) for a_, b_ in touches[0] | touches[1] if a_ in held}   # the load near its supports
-    middle_rows = _rows_function(nlp, world.at(add_touch=load_touch), arm)
+    between = world.at(hands_clear_loads=True)   # no hand meets a load between retreat and approach
+    middle_rows = _rows_function(nlp, between.at(add_touch=load_touch), arm)
     opening = float(world.opening_m[arm])
     a, b = head[-1], tail[0]
     interior = list(np.linspace(a, b, waypoints))[1:-1]
     checks = 0
-    radius_max = _radius_max_m(nlp)
     for piece, rows in parts:   # the straight retreat and approach are fixed
         samples = dense_samples(piece, reach, max_step_m)
         checks += len(samples)
-        worst, _ = _dense_violation(rows, samples, reach, radius_max)
+        worst, _ = _dense_violation(rows, samples, reach)
         if worst is not None:
             where = "retreat" if piece is parts[0][0] else "approach"
             return _segment(step, arm, head, interior, tail, False,
@@ -272,14 +255,14 @@ def _solve_segment(nlp, step, label, arm, ends, world, touches, waypoints, seed,
         middle = np.stack([a] + interior + [b])
         samples = dense_samples(middle, reach, max_step_m)
         checks += len(samples)
-        worst, _ = _dense_violation(middle_rows, samples, reach, radius_max)
+        worst, _ = _dense_violation(middle_rows, samples, reach)
         if worst is None:
             return _segment(step, arm, head, interior, tail, True, (), opening, checks, touches)
         violations = ((f"{worst[0]} at dense sample {worst[1]} of {len(samples)}", -worst[2]),)
         if refinement == REFINEMENTS:
             break
         failing.append(sample_parameter(middle, reach, max_step_m, worst[1]))
-        interior = _solve_interior(nlp, world, step, label, arm, a, b, max(waypoints - 2, 1) * 2 ** refinement, seed,
+        interior = _solve_interior(nlp, between, step, label, arm, a, b, max(waypoints - 2, 1) * 2 ** refinement, seed,
                                    list(middle), failing)
     return _segment(step, arm, head, interior, tail, False, violations, opening, checks, touches)
 
@@ -297,7 +280,7 @@ def _solve_interior(nlp, world, step, label, arm, a, b, n: int, seed: int, previ
     failed: the NLP then cannot leave that spot unchecked again)."""
     f = nlp.functions[arm]
     path_nlp = KeyframeNlp(nlp.problem, nlp.skeleton, nlp.functions, clearance_m=nlp.clearance_m,
-                           ipopt_options=PATH_IPOPT_OPTIONS)
+                           ipopt_options=PATH_IPOPT_OPTIONS, lazy_activation=PATH_LAZY_ACTIVATION_M2)
     path = [ca.DM(a)]
     for k in range(1, n + 1):
         guess = np.clip(point_at(previous, k / (n + 1)), f.lower, f.upper)
@@ -310,9 +293,9 @@ def _solve_interior(nlp, world, step, label, arm, a, b, n: int, seed: int, previ
     checked += [(f"failed spot u={u:.3f}", point_at(path, u)) for u in failing]
     for where, q_k in checked:
         k_world = world.at(arm, q_k)
-        for name, expr, lazy in collision.collision_rows(nlp.problem, nlp.functions, k_world, (arm,),
-                                                         nlp.clearance_m):
-            path_nlp.add(step, f"{label} {where}", name, expr, 0.0, ca.inf, lazy=lazy, collision=True)
+        for block in collision.collision_rows(nlp.problem, nlp.functions, k_world, (arm,), nlp.clearance_m):
+            path_nlp.add(step, f"{label} {where}", block.name, block.rows, 0.0, ca.inf, lazy=block.lazy,
+                         collision=True)
     for k in range(n + 1):
         path_nlp.cost += ca.sumsqr(path[k + 1] - path[k])
     solution = solve(path_nlp, starts=1, seed=seed, seed_steps=False)

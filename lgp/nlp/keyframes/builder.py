@@ -261,5 +261,5 @@ def _add_chain_constraints(nlp: KeyframeNlp, ctx: StepContext, sem, params: dict
 
 
 def _add_collisions(nlp: KeyframeNlp, step: int, label: str, world, arm: str, prefix: str) -> None:
-    for name, expr, lazy in collision.collision_rows(nlp.problem, nlp.functions, world, (arm,), nlp.clearance_m):
-        nlp.add(step, label, prefix + name, expr, 0.0, ca.inf, lazy=lazy, collision=True)
+    for block in collision.collision_rows(nlp.problem, nlp.functions, world, (arm,), nlp.clearance_m):
+        nlp.add(step, label, prefix + block.name, block.rows, 0.0, ca.inf, lazy=block.lazy, collision=True)
