@@ -46,13 +46,24 @@ class RowBlock:
     lazy: bool
     radius_m: np.ndarray | None = None
 
+    def row_radii_m(self) -> np.ndarray:
+        """Each row's radius sum [m], NaN for a linear row (``gaps_m``'s input)."""
+        n = self.rows.numel()
+        return np.full(n, np.nan) if self.radius_m is None else np.asarray(self.radius_m, dtype=float).reshape(n)
+
     def clearance_m(self) -> ca.SX:
-        """Each row's gap beyond its block's clearance [m]: the row itself if linear, else
-        √(row + R²) − R = d − R (negative where the pair is closer)."""
-        if self.radius_m is None:
-            return self.rows
-        radius = ca.DM(np.asarray(self.radius_m, dtype=float))
-        return ca.sqrt(ca.fmax(self.rows + radius ** 2, 0.0)) - radius
+        """Each row's gap beyond its block's clearance [m] (``gaps_m``)."""
+        return gaps_m(self.rows, self.row_radii_m())
+
+
+def gaps_m(rows, radius_m: np.ndarray):
+    """The gaps [m] of collision ``rows`` (a CasADi column) whose radius sums are ``radius_m``
+    (NaN: a linear row, its own gap): √(row + R²) − R = d − R for a squared row, negative where
+    the pair is closer than its radius sum."""
+    linear = np.isnan(radius_m)
+    radius = ca.DM(np.where(linear, 0.0, radius_m))
+    squared = ca.sqrt(ca.fmax(rows + radius ** 2, 0.0)) - radius
+    return ca.DM(linear.astype(float)) * rows + ca.DM((~linear).astype(float)) * squared
 
 
 @dataclass(frozen=True)

@@ -181,10 +181,15 @@ def _rows_function(nlp: KeyframeNlp, world: collision.World, arm: str) -> PathRo
     q = ca.SX.sym("q", nlp.functions[arm].kin.nq)
     blocks = collision.collision_rows(nlp.problem, nlp.functions, world.at(arm, q), (arm,), 0.0)
     labels = tuple(block.name for block in blocks for _ in range(block.rows.numel()))
-    expr = ca.vertcat(*[block.rows for block in blocks])
-    gaps = ca.vertcat(*[block.clearance_m() for block in blocks])
-    return PathRows(ca.Function("rows", [q], [expr]),
-                    ca.Function("smallest_row", [q], [ca.mmin(expr), ca.mmin(gaps)]), labels)
+    rows = ca.Function("rows", [q], [ca.vertcat(*[block.rows for block in blocks])])
+    # the smallest row and gap read through one call of ``rows``: its SX graph (the arms'
+    # kinematics, thousands of pairs) is built once
+    row_sym = ca.SX.sym("row", rows.size1_out(0))
+    radii = np.concatenate([block.row_radii_m() for block in blocks]) if blocks else np.zeros(0)
+    gaps = ca.Function("gaps", [row_sym], [collision.gaps_m(row_sym, radii)])
+    q_mx = ca.MX.sym("q", q.numel())
+    values = rows(q_mx)
+    return PathRows(rows, ca.Function("smallest_row", [q_mx], [ca.mmin(values), ca.mmin(gaps(values))]), labels)
 
 
 def travel_bound_m(samples: np.ndarray, reach_m: np.ndarray) -> np.ndarray:

@@ -279,12 +279,30 @@ class KeyframeNlp:
         hi = np.concatenate([np.full(c.expr.numel(), c.upper) for c in self.constraints])
         return lo, hi
 
+    def row_values(self, x_value: np.ndarray) -> np.ndarray:
+        """Every constraint row at ``x_value``, in ``g()`` order: one Function over all rows, built
+        once the NLP is complete, serves the final check, the lazy rows' activation and the
+        seeding's close rows."""
+        if "g" not in self.cache:
+            self.cache["g"] = ca.Function("g", [self.x()], [self.g()])
+        return np.array(self.cache["g"](x_value)).ravel()
+
+    def row_index(self, constraints) -> np.ndarray:
+        """The indices in ``g()`` of the rows of ``constraints`` (blocks of this NLP), in their order."""
+        if "row starts" not in self.cache:
+            starts, i = {}, 0
+            for c in self.constraints:
+                starts[id(c)] = i
+                i += c.expr.numel()
+            self.cache["row starts"] = starts
+        starts = self.cache["row starts"]
+        return np.concatenate([np.arange(starts[id(c)], starts[id(c)] + c.expr.numel()) for c in constraints]
+                              ) if constraints else np.zeros(0, dtype=int)
+
     def violations(self, x_value: np.ndarray) -> list[tuple[str, float]]:
         """Labelled constraint violations at ``x_value``, largest first (those > tolerance, and
         every row that evaluates to NaN or ±inf, as inf)."""
-        if "g" not in self.cache:  # built once, after the NLP is complete
-            self.cache["g"] = ca.Function("g", [self.x()], [self.g()])
-        g = np.array(self.cache["g"](x_value)).ravel()
+        g = self.row_values(x_value)
         out, i = [], 0
         for c in self.constraints:
             n = c.expr.numel()

@@ -208,12 +208,11 @@ def _close_lazy(nlp: KeyframeNlp, blocks: dict, step: int, guess: np.ndarray) ->
     key = ("lazy of step", step)
     if key not in nlp.cache:
         lazy = [c for c in nlp.constraints if c.lazy and _seed_step(nlp, blocks, c) == step]
-        f = ca.Function("lazy_step", [nlp.x()], [ca.vertcat(*[c.expr for c in lazy])]) if lazy else None
-        nlp.cache[key] = (lazy, f)
-    lazy, f = nlp.cache[key]
-    if f is None:
+        nlp.cache[key] = (lazy, nlp.row_index(lazy))
+    lazy, index = nlp.cache[key]
+    if not lazy:
         return []
-    values, out, i = np.array(f(guess)).ravel(), [], 0
+    values, out, i = nlp.row_values(guess)[index], [], 0
     for c in lazy:
         n = c.expr.numel()
         part = values[i:i + n]

@@ -43,22 +43,19 @@ class Explanation:
 
 
 def _lazy_rows(nlp: KeyframeNlp):
-    """All lazy rows stacked (one SX column) and a Function evaluating them, or (None, None)."""
+    """All lazy rows stacked (one SX column) and a function of x giving their values (read from
+    the NLP's one Function over all rows, ``KeyframeNlp.row_values``), or (None, None)."""
     lazy = [c for c in nlp.constraints if c.lazy]
     if not lazy:
         return None, None
-    rows = ca.vertcat(*[c.expr for c in lazy])
-    return rows, ca.Function("lazy", [nlp.x()], [rows])
+    index = nlp.row_index(lazy)
+    return ca.vertcat(*[c.expr for c in lazy]), lambda x_value: nlp.row_values(x_value)[index]
 
 
 def _close_rows(values: np.ndarray, active: list[int], activation: float) -> list[int]:
     """Indices of lazy rows not yet ``active`` whose ``values`` are below ``activation``
     (``KeyframeNlp.lazy_activation``)."""
     return sorted(set(np.flatnonzero(values < activation).tolist()) - set(active))
-
-
-def _lazy_values(lazy_f, x_value) -> np.ndarray:
-    return np.array(lazy_f(x_value)).ravel()
 
 
 def _eager_rows(nlp: KeyframeNlp):
@@ -113,7 +110,7 @@ def _lazy_solve(nlp: KeyframeNlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline):
     again from it (``LAZY_ROUNDS`` re-solves at most, none begun past ``deadline``). A solution
     that only comes close to lazy rows it meets is kept: re-solving would rebuild the solver
     (its Hessian) to return the same point."""
-    active: list[int] = _close_rows(_lazy_values(lazy_f, guess), [], nlp.lazy_activation) if lazy_f is not None else []
+    active: list[int] = _close_rows(lazy_f(guess), [], nlp.lazy_activation) if lazy_f is not None else []
     for round_ in range(LAZY_ROUNDS + 1):
         if round_ > 0 and deadline is not None and deadline.passed():
             break
@@ -121,7 +118,7 @@ def _lazy_solve(nlp: KeyframeNlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline):
         xv = np.clip(xv, lbx, ubx)   # IPOPT may relax bounds by ~1e-8
         if lazy_f is None:
             break
-        values = _lazy_values(lazy_f, xv)
+        values = lazy_f(xv)
         if np.all(values >= -CONSTRAINT_TOLERANCE):
             break
         close = _close_rows(values, active, nlp.lazy_activation)
