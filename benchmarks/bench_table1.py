@@ -40,7 +40,7 @@ def _write_s(problem, result, config: PlannerConfig) -> float:
     with tempfile.TemporaryDirectory() as out:
         t0 = time.perf_counter()
         plan = save_plan(Path(out) / "plan.json", problem, result, config)
-        write_plan_html(load_plan(plan), Path(out) / "plan.html")
+        write_plan_html(load_plan(plan, validate=False), Path(out) / "plan.html")   # as the CLI: checked once
         return time.perf_counter() - t0
 
 

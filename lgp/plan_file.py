@@ -21,6 +21,7 @@ command (width, force).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib.metadata
 import json
 import math
@@ -197,13 +198,24 @@ def _schema() -> dict:
     return json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))
 
 
-def validate_document(doc: dict) -> None:
-    """Raise PlanFileError naming the first place where ``doc`` breaks the plan schema."""
+@functools.cache
+def _validator():
+    """The plan schema's validator, the schema itself checked once per process."""
     import jsonschema
 
-    try:
-        jsonschema.validate(doc, _schema())
-    except jsonschema.ValidationError as err:
+    schema = _schema()
+    cls = jsonschema.validators.validator_for(schema)
+    cls.check_schema(schema)
+    return cls(schema)
+
+
+def validate_document(doc: dict) -> None:
+    """Raise PlanFileError naming the first place where ``doc`` breaks the plan schema (the error
+    ``jsonschema.validate`` would raise)."""
+    import jsonschema
+
+    err = jsonschema.exceptions.best_match(_validator().iter_errors(doc))
+    if err is not None:
         where = "/".join(str(p) for p in err.absolute_path) or "(top level)"
         raise PlanFileError(f"plan file does not match schema {SCHEMA_VERSION} at {where}: {err.message}") from None
 
@@ -230,8 +242,10 @@ def save_plan(path: str | Path, problem, result, config) -> Path:
     return save_document(path, doc)
 
 
-def load_plan(path: str | Path) -> dict:
-    """Read a plan file and check it against the schema (PlanFileError with the reason if not)."""
+def load_plan(path: str | Path, validate: bool = True) -> dict:
+    """Read a plan file and check it against the schema (PlanFileError with the reason if not);
+    ``validate=False`` skips the schema check (which takes about 0.5 s for an 8-step plan's
+    dense trajectories), for a file ``save_plan`` has just checked and written."""
     path = Path(path)
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
@@ -242,5 +256,6 @@ def load_plan(path: str | Path) -> dict:
     if doc.get("schema_version") != SCHEMA_VERSION:
         raise PlanFileError(f"{path}: schema_version is {doc.get('schema_version')!r}, this version of the package "
                             f"reads {SCHEMA_VERSION!r} (solve the problem again to write the file anew)")
-    validate_document(doc)
+    if validate:
+        validate_document(doc)
     return doc
