@@ -26,7 +26,7 @@ import numpy as np
 
 from lgp.nlp import collision
 from lgp.nlp.keyframes import MOVE_ACTIONS, KeyframeNlp, KeyframeSolution, solve
-from lgp.nlp.keyframes.nlp import PATH_IPOPT_OPTIONS, PATH_LAZY_ACTIVATION_M2
+from lgp.nlp.keyframes.nlp import PATH_IPOPT_OPTIONS
 
 REFINEMENTS = 3
 """Times a path whose dense check fails is re-solved with twice the waypoints."""
@@ -285,7 +285,7 @@ def _solve_interior(nlp, world, step, label, arm, a, b, n: int, seed: int, previ
     failed: the NLP then cannot leave that spot unchecked again)."""
     f = nlp.functions[arm]
     path_nlp = KeyframeNlp(nlp.problem, nlp.skeleton, nlp.functions, clearance_m=nlp.clearance_m,
-                           ipopt_options=PATH_IPOPT_OPTIONS, lazy_activation=PATH_LAZY_ACTIVATION_M2)
+                           ipopt_options=PATH_IPOPT_OPTIONS)
     path = [ca.DM(a)]
     for k in range(1, n + 1):
         guess = np.clip(point_at(previous, k / (n + 1)), f.lower, f.upper)

@@ -30,17 +30,6 @@ IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
 runs are capped in iterations and in CPU seconds, not in wall-clock seconds: a loaded machine
 (parallel batch workers, the test suite's two workers) then slows a solve down without cutting it
 short."""
-LAZY_ACTIVATION_M2 = 0.01
-"""A lazy row joins the NLP once its value falls below this: for sphere rows
-``d² − (r1 + r2)²`` [m²] (for a radius sum of 0.1 m, a gap of about 4 cm); for joint-torque
-margins (dimensionless) when within 1 % of the limit."""
-PATH_LAZY_ACTIVATION_M2 = 0.002
-"""The path NLPs' activation (``lgp.nlp.paths``; a gap of about 1 cm for a radius sum of 0.1 m):
-a path NLP starts at the previous path and moves it only as far as the clearance needs, so the
-rows within 4 cm doubled its rows (1204 where 622 do on the GT+RF row's first move) and with
-them IPOPT's construction; the paths of the 8- and 9-step Table I rows took 1.9 and 2.0 s at
-0.01, 1.0 and 1.2 s at this value, their summed squared steps within 0.1 %. A row it leaves out
-joins once a solution comes close to it, as at any activation."""
 PATH_IPOPT_OPTIONS = {**IPOPT_OPTIONS, "ipopt.mu_strategy": "adaptive"}
 """IPOPT's settings for the path NLPs (``lgp.nlp.paths``): the adaptive barrier update. A path
 NLP is feasible within a few iterations, and with the monotone update IPOPT then oscillated
@@ -234,9 +223,6 @@ class KeyframeNlp:
     step_opening: dict = field(default_factory=dict)  # arm -> finger travel at the current keyframe
     step_grasped: set = field(default_factory=set)   # arms whose fingers close at the current keyframe
     clearance_m: float = 0.0
-    lazy_activation: float = LAZY_ACTIVATION_M2
-    """A lazy row joins this NLP's whole solves once its value falls below this (path NLPs:
-    ``PATH_LAZY_ACTIVATION_M2``)."""
     cache: dict = field(default_factory=dict, repr=False)  # step -> seeding solver; "g" -> constraint Function
 
     def variable(self, name: str, size: int, lower, upper, initial) -> ca.SX:

@@ -196,7 +196,7 @@ def _seed_starts(entry, guess, starts, lbx, ubx, step, deadline: Deadline | None
 
 
 CLOSE_ROW_M2 = 0.01
-"""A lazy row joins a step's re-seed once its value is below this (``lgp.nlp.keyframes.nlp.LAZY_ACTIVATION_M2``,
+"""A lazy row joins a step's re-seed once its value is below this (``lgp.nlp.keyframes.solve``'s
 activation: for sphere rows ``d² − (r1 + r2)²`` [m²], about 4 cm of gap for a 0.1 m radius sum)."""
 
 

@@ -19,6 +19,10 @@ from lgp.nlp.keyframes.seeding import seed_by_steps, stacked_rows
 log = logging.getLogger(__name__)
 
 
+LAZY_ACTIVATION_M2 = 0.01
+"""A lazy row joins the NLP once its value falls below this: for sphere rows
+``d² − (r1 + r2)²`` [m²] (for a radius sum of 0.1 m, a gap of about 4 cm); for joint-torque
+margins (dimensionless) when within 1 % of the limit."""
 LAZY_ROUNDS = 3
 """Re-solves allowed for adding lazy rows."""
 
@@ -52,10 +56,9 @@ def _lazy_rows(nlp: KeyframeNlp):
     return ca.vertcat(*[c.expr for c in lazy]), lambda x_value: nlp.row_values(x_value)[index]
 
 
-def _close_rows(values: np.ndarray, active: list[int], activation: float) -> list[int]:
-    """Indices of lazy rows not yet ``active`` whose ``values`` are below ``activation``
-    (``KeyframeNlp.lazy_activation``)."""
-    return sorted(set(np.flatnonzero(values < activation).tolist()) - set(active))
+def _close_rows(values: np.ndarray, active: list[int]) -> list[int]:
+    """Indices of lazy rows not yet ``active`` whose ``values`` are below ``LAZY_ACTIVATION_M2``."""
+    return sorted(set(np.flatnonzero(values < LAZY_ACTIVATION_M2).tolist()) - set(active))
 
 
 def _eager_rows(nlp: KeyframeNlp):
@@ -110,7 +113,7 @@ def _lazy_solve(nlp: KeyframeNlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline):
     again from it (``LAZY_ROUNDS`` re-solves at most, none begun past ``deadline``). A solution
     that only comes close to lazy rows it meets is kept: re-solving would rebuild the solver
     (its Hessian) to return the same point."""
-    active: list[int] = _close_rows(lazy_f(guess), [], nlp.lazy_activation) if lazy_f is not None else []
+    active: list[int] = _close_rows(lazy_f(guess), []) if lazy_f is not None else []
     for round_ in range(LAZY_ROUNDS + 1):
         if round_ > 0 and deadline is not None and deadline.passed():
             break
@@ -121,7 +124,7 @@ def _lazy_solve(nlp: KeyframeNlp, lazy_rows, lazy_f, guess, lbx, ubx, deadline):
         values = lazy_f(xv)
         if np.all(values >= -CONSTRAINT_TOLERANCE):
             break
-        close = _close_rows(values, active, nlp.lazy_activation)
+        close = _close_rows(values, active)
         if not close:
             break
         active += close
