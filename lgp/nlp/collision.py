@@ -7,9 +7,11 @@ grasp. Obstacles are exact shapes: the top of the support the arms stand on
 every movable object at its current pose (symbolic where the NLP chooses it). Pairs:
 
 * an acting arm's spheres against the support top, every box, cylinder and object shape
-  (its hand and fingers skip the objects it touches by declaration, and the object it holds);
+  (its hand and fingers skip the objects it touches by declaration, the object it holds and,
+  but in the middle of a move (``World.hands_clear_loads``), the objects other arms hold);
 * the objects it holds against the support, every box, cylinder, other object and the other
-  arms' spheres (skipping the bodies they touch by declaration);
+  arms' spheres (skipping the bodies they touch by declaration, and the other arms' hands but
+  in the middle of a move);
 * its spheres against the other arms' spheres (hand against hand excepted where both arms touch
   or hold a common object, directly or through a held one: hands meet there by design, and the
   mesh verification checks that pair; against an idle arm, e.g. one parked at home while this
