@@ -73,7 +73,7 @@ def test_sphere_pair_rows_match_a_direct_double_loop():
     rng = np.random.default_rng(4)
     a, b = rng.normal(size=(3, 5)), rng.normal(size=(3, 4))
     ra, rb = rng.uniform(0.01, 0.1, 5), rng.uniform(0.01, 0.1, 4)
-    rows = np.array(sphere_pair_rows(ca.DM(a), ra, ca.DM(b), rb)).ravel()
+    rows = np.array(sphere_pair_rows(ca.DM(a), ra, ca.DM(b), rb)[0]).ravel()
     expected = [np.sum((a[:, i] - b[:, j]) ** 2) - (ra[i] + rb[j]) ** 2 for j in range(4) for i in range(5)]
     assert rows.shape == (len(expected),) and np.abs(rows - expected).max() < EXACT
 

@@ -142,11 +142,11 @@ def collision_rows(problem, functions: dict, world: World, acting, clearance_m: 
             # but in the middle of a move
             skip_hand = (arm, obj) in world.touch or (obj in world.held and not world.hands_clear_loads)
             T = world.pose(functions, obj)
+            kept_radii = _kept_radii(f, clearance_m, skip_hand)
             for shape in shapes:
                 rows = _object_function(f, shape, clearance_m, skip_hand)(q, w, ca.vec(T))
                 if rows.numel():
-                    out.append(RowBlock(f"{arm} clear of {obj} {shape.name}", rows, True,
-                                        _kept_radii(f, clearance_m, skip_hand)))
+                    out.append(RowBlock(f"{arm} clear of {obj} {shape.name}", rows, True, kept_radii))
         for other, fo in functions.items():
             if other != arm and fo.sphere_centers is not None:
                 hands = not _sharing(world, arm, other)
@@ -194,10 +194,8 @@ def _held_rows(problem, functions, world: World, arm: str, obj: str, clearance_m
             hand = np.zeros_like(fo.sphere_hand_mask) if world.hands_clear_loads else fo.sphere_hand_mask
             keep = np.flatnonzero(~fo.sphere_base_mask & ~hand).tolist()
             theirs = fo.sphere_centers(world.q[other], world.opening_m[other])[:, keep]
-            i, j = _all_pairs(len(padded), len(keep))
-            out.append(RowBlock(f"{obj} held by {arm} clear of {other}",
-                                sphere_pair_rows(centers, padded, theirs, fo.sphere_radii[keep]), True,
-                                padded[i] + fo.sphere_radii[keep][j]))
+            rows, radius_sum = sphere_pair_rows(centers, padded, theirs, fo.sphere_radii[keep])
+            out.append(RowBlock(f"{obj} held by {arm} clear of {other}", rows, True, radius_sum))
     return out
 
 
@@ -280,11 +278,12 @@ def _all_pairs(na: int, nb: int) -> tuple[np.ndarray, np.ndarray]:
     return i.ravel(), j.ravel()
 
 
-def sphere_pair_rows(a: ca.SX, radii_a: np.ndarray, b: ca.SX, radii_b: np.ndarray) -> ca.SX:
-    """Squared centre distance minus squared radius sum of every sphere of ``a`` (3, na) with
-    every sphere of ``b`` (3, nb) [m²], in ``_all_pairs`` order."""
+def sphere_pair_rows(a: ca.SX, radii_a: np.ndarray, b: ca.SX, radii_b: np.ndarray) -> tuple[ca.SX, np.ndarray]:
+    """(squared centre distance minus squared radius sum [m²], the radius sum [m]) of every
+    sphere of ``a`` (3, na) with every sphere of ``b`` (3, nb), in ``_all_pairs`` order."""
     i, j = _all_pairs(a.shape[1], b.shape[1])
-    return _pairs(a, b, i, j, radii_a[i] + radii_b[j])
+    radius_sum = radii_a[i] + radii_b[j]
+    return _pairs(a, b, i, j, radius_sum), radius_sum
 
 
 def shape_rows(centers_world, radii_m: np.ndarray, shape, T_world_parent) -> ca.SX:
