@@ -207,3 +207,34 @@ def test_hands_collide_with_other_arms_loads_in_the_middle_of_a_move(holder):
 
     assert smallest(world) >= 0.0
     assert smallest(world.at(hands_clear_loads=True)) < -1e-3
+
+
+def test_held_load_rows_convert_to_their_pairs_gap_in_metres():
+    """Reference: the tool's covering spheres carried at arm0's TCP, arm1's spheres placed by
+    Pinocchio (base and hand left out at a keyframe), every pair's gap d − (r1 + r2 + c) in
+    numpy; the block "tool held by arm0 clear of arm1" must convert to the same gaps. Planted
+    fault caught: the held rows' radius sums dropped (√row read as the gap)."""
+    from lgp import geometry
+    from lgp.nlp import keyframes
+    from lgp.nlp.collision import World, collision_rows
+    from problems import bottle
+    problem = bottle.problem(arms=2)
+    arm0, arm1 = problem.arms
+    functions = {arm.name: keyframes.ArmFunctions(arm) for arm in problem.arms}
+    q = {arm.name: np.asarray(arm.q_home, dtype=float) for arm in problem.arms}
+    opening = {arm.name: arm.finger_geometry_opening_m for arm in problem.arms}
+    T_tcp_tool = spatial.translation(np.array([0.0, 0.0, 0.1]))
+    poses = {obj: T for obj, T in problem.objects.items() if obj != "tool"}
+    clearance = 0.005
+    world = World(q, opening, poses, {"tool": ("arm0", ca.DM(T_tcp_tool))}, frozenset())
+    block = next(b for b in collision_rows(problem, functions, world, ("arm0",), clearance)
+                 if b.name == "tool held by arm0 clear of arm1")
+    got = np.sort(np.array(ca.DM(block.clearance_m())).ravel())
+    local, radii = geometry.object_spheres(problem.object_shapes["tool"])
+    T_world_tool = np.array(functions["arm0"].tcp(q["arm0"])) @ T_tcp_tool
+    tool = local @ T_world_tool[:3, :3].T + T_world_tool[:3, 3]
+    b, rb, hand, base = _pinocchio_spheres(arm1, q["arm1"])
+    keep = ~hand & ~base
+    gap = np.linalg.norm(tool[:, None, :] - b[None, keep, :], axis=2) - (radii[:, None] + clearance + rb[None, keep])
+    assert got.shape == (gap.size,)
+    np.testing.assert_allclose(got, np.sort(gap.ravel()), atol=1e-9)
